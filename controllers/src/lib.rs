@@ -31,6 +31,7 @@ pub mod bsmc;
 pub mod fuzzy;
 pub mod lqr;
 pub mod mpc;
+pub mod nn;
 pub mod passive;
 pub mod pid;
 pub mod skyhook;

@@ -3,3 +3,6 @@
 //! turns the law's output into actuator commands.
 
 pub mod laws;
+pub mod nn;
+pub mod suspension;
+pub mod sweep;

@@ -1,0 +1,1 @@
+//! Sweeps: a grid of runs in parallel, one JSON per run, sharded.
