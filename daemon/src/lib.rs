@@ -20,6 +20,7 @@ pub mod control;
 pub mod daemon;
 pub mod engine;
 pub mod estimator;
+pub mod inproc;
 pub mod io;
 pub mod rt;
 pub mod safety;

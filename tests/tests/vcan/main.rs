@@ -2,6 +2,9 @@
 //! Run through `scripts/vcan/run` (`scripts/test` does); see `chassis_tests::Vcan`.
 
 mod daemon;
+mod faults;
+mod latency;
 mod lockstep;
+mod realtime;
 mod smoke;
 mod vecu;

@@ -1,0 +1,1 @@
+//! The daemon's engine driven by the in-process scenario runner, frame for frame as over the bus.

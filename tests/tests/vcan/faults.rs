@@ -1,0 +1,1 @@
+//! Every injected bus fault kind against the daemon's mode, fault bits and tick recording.
