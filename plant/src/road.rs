@@ -75,6 +75,14 @@ pub enum RoadError {
         /// Grid points that would be needed.
         samples: f64,
     },
+    /// A segment of a sequence is invalid.
+    #[error("road `profile.segments[{index}]`: {source}")]
+    Segment {
+        /// Index of the segment in the file.
+        index: usize,
+        /// What is wrong with it (parameter paths are relative to the segment).
+        source: Box<RoadError>,
+    },
     /// The TOML text is not a valid road configuration.
     #[error("invalid road configuration: {0}")]
     Parse(String),
@@ -151,6 +159,34 @@ pub enum Profile {
     FirstOrderRandom(FirstOrderRandom),
     /// ISO 8608 random road of a class A–H.
     Iso8608(Iso8608),
+    /// Profiles laid end to end along the road (e.g. a bump, then a random road), each over
+    /// its own stretch and blended in and out so the road stays continuous.
+    Sequence(Sequence),
+}
+
+/// Profiles one after another along the road. TOML: `kind = "sequence"`, `taper_m`, then one
+/// `[[profile.segments]]` per stretch with `from_m`, `to_m` and a `[profile.segments.profile]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sequence {
+    /// Length of the raised-cosine blend at each end of a segment, m (0: hard edges).
+    #[serde(default)]
+    pub taper_m: f64,
+    /// The stretches, in any order; where two overlap their heights add.
+    pub segments: Vec<Segment>,
+}
+
+/// One stretch of a [`Sequence`]: `profile` evaluated at the distance from `from_m`, so a
+/// profile's own start (`start_s`, distance 0) is at the segment's start.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Segment {
+    /// Front-axle distance where the stretch begins, m.
+    pub from_m: f64,
+    /// Front-axle distance where it ends, m.
+    pub to_m: f64,
+    /// The profile over this stretch (not itself a sequence).
+    pub profile: Profile,
 }
 
 /// One `1 − cos` bump of a given width on the road (seed 000 eq 62, seed 001 §1.1.3).
@@ -374,7 +410,13 @@ impl RoadConfig {
         positive("speed", self.speed.mps())?;
         non_negative("left_gain", self.left_gain)?;
         non_negative("right_gain", self.right_gain)?;
-        match &self.profile {
+        validate_profile(&self.profile)
+    }
+}
+
+fn validate_profile(profile: &Profile) -> Result<(), RoadError> {
+    {
+        match profile {
             Profile::CosineBump(p) => {
                 finite("profile.amplitude_m", p.amplitude_m)?;
                 positive("profile.length_m", p.length_m)?;
@@ -432,6 +474,47 @@ impl RoadConfig {
                     });
                 }
                 unit_interval("profile.left_right_correlation", p.left_right_correlation)?;
+            }
+            Profile::Sequence(p) => {
+                non_negative("profile.taper_m", p.taper_m)?;
+                if p.segments.is_empty() {
+                    return Err(RoadError::InvalidParameter {
+                        parameter: "profile.segments",
+                        value: 0.0,
+                        requirement: "at least one segment",
+                    });
+                }
+                for (index, seg) in p.segments.iter().enumerate() {
+                    let check = || -> Result<(), RoadError> {
+                        non_negative("from_m", seg.from_m)?;
+                        if !(seg.to_m.is_finite() && seg.to_m > seg.from_m) {
+                            return Err(RoadError::InvalidParameter {
+                                parameter: "to_m",
+                                value: seg.to_m,
+                                requirement: "finite and greater than from_m",
+                            });
+                        }
+                        if 2.0 * p.taper_m > seg.to_m - seg.from_m {
+                            return Err(RoadError::InvalidParameter {
+                                parameter: "to_m",
+                                value: seg.to_m,
+                                requirement: "at least 2·taper_m beyond from_m",
+                            });
+                        }
+                        if matches!(seg.profile, Profile::Sequence(_)) {
+                            return Err(RoadError::InvalidParameter {
+                                parameter: "profile.kind",
+                                value: 0.0,
+                                requirement: "not a sequence (sequences do not nest)",
+                            });
+                        }
+                        validate_profile(&seg.profile)
+                    };
+                    check().map_err(|e| RoadError::Segment {
+                        index,
+                        source: Box::new(e),
+                    })?;
+                }
             }
         }
         Ok(())
@@ -563,39 +646,7 @@ impl Road {
         config.validate()?;
         non_negative("wheelbase_m", wheelbase_m)?;
         let speed_mps = config.speed.mps();
-        let (left, right) = match &config.profile {
-            Profile::CosineBump(p) => pair(Track::Shape(Shape::CosineBump {
-                amplitude_m: p.amplitude_m,
-                start_s: p.start_s,
-                duration_s: p.length_m / speed_mps,
-            })),
-            Profile::CosineBumpTimed(p) => pair(Track::Shape(Shape::CosineBump {
-                amplitude_m: p.amplitude_m,
-                start_s: p.start_s,
-                duration_s: 1.0 / p.frequency_hz,
-            })),
-            Profile::Sine(p) => pair(Track::Shape(Shape::Sine {
-                amplitude_m: p.amplitude_m,
-                omega_rad_s: p.angular_frequency_rad_s,
-                start_s: p.start_s,
-            })),
-            Profile::Step(p) => pair(Track::Shape(Shape::Step {
-                height_m: p.height_m,
-                start_s: p.start_s,
-                rise_s: p.rise_s,
-            })),
-            Profile::HalfSines(p) => pair(Track::Shape(Shape::HalfSines {
-                amplitude_m: p.amplitude_m,
-                omega_rad_s: TAU * p.frequency_hz,
-                start_s: p.start_s,
-                end_s: p
-                    .count
-                    .map_or(f64::INFINITY, |n| p.start_s + f64::from(n) / p.frequency_hz),
-                pothole: p.polarity == HalfSinePolarity::Pothole,
-            })),
-            Profile::FirstOrderRandom(p) => first_order_tracks(p, wheelbase_m, seed)?,
-            Profile::Iso8608(p) => iso8608_tracks(p, seed)?,
-        };
+        let (left, right) = tracks(&config.profile, speed_mps, wheelbase_m, seed)?;
         Ok(Self {
             left,
             right,
@@ -677,8 +728,78 @@ impl Road {
         match &self.left {
             Track::Sampled(t) => Some(t.ds_m),
             Track::Shape(_) => None,
+            Track::Sequence(segments) => segments.iter().find_map(|(_, t)| match t {
+                Track::Sampled(t) => Some(t.ds_m),
+                _ => None,
+            }),
         }
     }
+}
+
+/// The left and right tracks of a profile.
+fn tracks(
+    profile: &Profile,
+    speed_mps: f64,
+    wheelbase_m: f64,
+    seed: u64,
+) -> Result<(Track, Track), RoadError> {
+    Ok(match profile {
+        Profile::CosineBump(p) => pair(Track::Shape(Shape::CosineBump {
+            amplitude_m: p.amplitude_m,
+            start_s: p.start_s,
+            duration_s: p.length_m / speed_mps,
+        })),
+        Profile::CosineBumpTimed(p) => pair(Track::Shape(Shape::CosineBump {
+            amplitude_m: p.amplitude_m,
+            start_s: p.start_s,
+            duration_s: 1.0 / p.frequency_hz,
+        })),
+        Profile::Sine(p) => pair(Track::Shape(Shape::Sine {
+            amplitude_m: p.amplitude_m,
+            omega_rad_s: p.angular_frequency_rad_s,
+            start_s: p.start_s,
+        })),
+        Profile::Step(p) => pair(Track::Shape(Shape::Step {
+            height_m: p.height_m,
+            start_s: p.start_s,
+            rise_s: p.rise_s,
+        })),
+        Profile::HalfSines(p) => pair(Track::Shape(Shape::HalfSines {
+            amplitude_m: p.amplitude_m,
+            omega_rad_s: TAU * p.frequency_hz,
+            start_s: p.start_s,
+            end_s: p
+                .count
+                .map_or(f64::INFINITY, |n| p.start_s + f64::from(n) / p.frequency_hz),
+            pothole: p.polarity == HalfSinePolarity::Pothole,
+        })),
+        Profile::FirstOrderRandom(p) => first_order_tracks(p, wheelbase_m, seed)?,
+        Profile::Iso8608(p) => iso8608_tracks(p, seed)?,
+        Profile::Sequence(p) => {
+            let mut left = Vec::with_capacity(p.segments.len());
+            let mut right = Vec::with_capacity(p.segments.len());
+            for (index, seg) in p.segments.iter().enumerate() {
+                // Each segment gets its own random seed so two random stretches differ.
+                let seg_seed =
+                    seed.wrapping_add(0x9E37_79B9_7F4A_7C15_u64.wrapping_mul(index as u64 + 1));
+                let (l, r) =
+                    tracks(&seg.profile, speed_mps, wheelbase_m, seg_seed).map_err(|e| {
+                        RoadError::Segment {
+                            index,
+                            source: Box::new(e),
+                        }
+                    })?;
+                let window = Window {
+                    from_m: seg.from_m,
+                    to_m: seg.to_m,
+                    taper_m: p.taper_m,
+                };
+                left.push((window, l));
+                right.push((window, r));
+            }
+            (Track::Sequence(left), Track::Sequence(right))
+        }
+    })
 }
 
 fn pair(track: Track) -> (Track, Track) {
@@ -691,6 +812,45 @@ enum Track {
     Shape(Shape),
     /// Uniform spatial grid, linearly interpolated.
     Sampled(SampledTrack),
+    /// Segments, each over its window of distance, evaluated from the window's start.
+    Sequence(Vec<(Window, Track)>),
+}
+
+/// Where a sequence segment applies, with a raised-cosine blend of `taper_m` at each end.
+#[derive(Debug, Clone, Copy)]
+struct Window {
+    from_m: f64,
+    to_m: f64,
+    taper_m: f64,
+}
+
+impl Window {
+    /// Weight `w` and `dw/ds` at `s_m` (0 outside, 1 inside the tapers).
+    fn weight(&self, s_m: f64) -> (f64, f64) {
+        if s_m < self.from_m || s_m >= self.to_m {
+            return (0.0, 0.0);
+        }
+        let t = self.taper_m;
+        if t <= 0.0 {
+            return (1.0, 0.0);
+        }
+        let edge = |x: f64| {
+            // w = (1 − cos(π·x/t))/2 over 0 ≤ x ≤ t.
+            let a = std::f64::consts::PI * x / t;
+            (
+                0.5 * (1.0 - a.cos()),
+                0.5 * std::f64::consts::PI / t * a.sin(),
+            )
+        };
+        if s_m < self.from_m + t {
+            edge(s_m - self.from_m)
+        } else if s_m > self.to_m - t {
+            let (w, dw) = edge(self.to_m - s_m);
+            (w, -dw)
+        } else {
+            (1.0, 0.0)
+        }
+    }
 }
 
 impl Track {
@@ -702,6 +862,18 @@ impl Track {
                 (z, dz_dtau / nominal_speed_mps)
             }
             Self::Sampled(track) => track.eval(s_m),
+            Self::Sequence(segments) => {
+                let (mut z, mut dz) = (0.0, 0.0);
+                for (window, track) in segments {
+                    let (w, dw) = window.weight(s_m);
+                    if w > 0.0 || dw != 0.0 {
+                        let (zi, dzi) = track.eval(s_m - window.from_m, nominal_speed_mps);
+                        z += w * zi;
+                        dz += w * dzi + dw * zi;
+                    }
+                }
+                (z, dz)
+            }
         }
     }
 
@@ -710,6 +882,12 @@ impl Track {
             Self::Shape(_) => f64::INFINITY,
             Self::Sampled(t) if t.periodic => f64::INFINITY,
             Self::Sampled(t) => t.s0_m + t.ds_m * (t.z.len() - 1) as f64,
+            // A segment's random track is only used over its own window.
+            Self::Sequence(segments) => segments
+                .iter()
+                .filter(|(w, t)| t.valid_until_m() < w.to_m - w.from_m)
+                .map(|(w, t)| w.from_m + t.valid_until_m())
+                .fold(f64::INFINITY, f64::min),
         }
     }
 }
