@@ -82,6 +82,10 @@ use clarabel::solver::{
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
+use plant::models::full::{self as fullcar, FullCar, U_FORCE, Y_ACCEL, Y_DEFLECTION};
+use plant::models::{Model, QuarterCar};
+use plant::params::FullCarParams;
+
 use crate::{Controller, finite_nonneg, finite_pos};
 
 /// Largest plant state dimension an [`MpcInput`] can carry.
@@ -325,6 +329,12 @@ pub enum MpcConfigError {
     /// The QP solver rejected the problem at set-up.
     #[error("mpc: the QP solver rejected the problem at set-up")]
     SolverSetup,
+    /// The sample time of a vehicle model is not finite and positive.
+    #[error("mpc sample time: must be finite and > 0 s")]
+    SampleTime,
+    /// The vehicle parameters do not make a valid model.
+    #[error("mpc vehicle: the vehicle parameters are invalid")]
+    Vehicle,
 }
 
 /// How a tick's move was obtained.
@@ -1127,4 +1137,73 @@ pub fn discretize_zoh(
         e.view((0, 0), (n, n)).into_owned(),
         e.view((0, n), (n, m)).into_owned(),
     ))
+}
+
+/// Seed 002's quarter-car plant for the MPC, sampled by zero-order hold at `dt`: state
+/// `xm = [zs − zu, żs, zu − zr, żu]` ([`QuarterCar::state_space_seed002`]), input the actuator
+/// force `Fc` (the road velocity is an unmeasured disturbance), tracked output the body
+/// acceleration `z̈s` with its direct feedthrough from `Fc`; the constrained quantity is the
+/// suspension travel `zs − zu`.
+///
+/// # Errors
+/// [`MpcConfigError::SampleTime`] for a bad `dt`, [`MpcConfigError::Vehicle`] for the passive
+/// variant (no actuator).
+pub fn quarter_car_model(
+    car: &QuarterCar,
+    dt: f64,
+) -> Result<(LtiModel, LinearOutput), MpcConfigError> {
+    if car.is_passive() {
+        return Err(MpcConfigError::Vehicle);
+    }
+    let ss = car.state_space_seed002();
+    let a = DMatrix::from_fn(4, 4, |i, j| ss.a[(i, j)]);
+    let b = DMatrix::from_fn(4, 1, |i, _| ss.b[(i, 1)]);
+    let (ad, bd) = discretize_zoh(&a, &b, dt).ok_or(MpcConfigError::SampleTime)?;
+    let model = LtiModel {
+        a: ad,
+        b: bd,
+        c: DMatrix::from_fn(1, 4, |_, j| ss.c[(0, j)]),
+        d: Some(DMatrix::from_element(1, 1, ss.d[(0, 1)])),
+    };
+    let travel = LinearOutput {
+        c: DMatrix::from_row_slice(1, 4, &[1.0, 0.0, 0.0, 0.0]),
+        d: None,
+    };
+    Ok((model, travel))
+}
+
+/// Seed 002's method on seed 001's 7-DOF full car: the linearisation
+/// [`FullCar::state_space`] (cubic spring terms vanish at static equilibrium, each
+/// piecewise damper replaced by the mean of its two rates), sampled by zero-order hold at
+/// `dt`. State: the 14-state layout of `plant::models::full`; inputs: the four corner forces
+/// (FL, FR, RL, RR; the road is an unmeasured disturbance); tracked outputs: heave, pitch and
+/// roll accelerations `[z̈g, θ̈, φ̈]` (with feedthrough from the forces); constrained
+/// quantities: the four suspension travels.
+///
+/// # Errors
+/// [`MpcConfigError::SampleTime`] for a bad `dt`, [`MpcConfigError::Vehicle`] for invalid
+/// vehicle parameters.
+pub fn full_car_model(
+    params: &FullCarParams,
+    dt: f64,
+) -> Result<(LtiModel, LinearOutput), MpcConfigError> {
+    let car = FullCar::new(params).map_err(|_| MpcConfigError::Vehicle)?;
+    let ss = car.state_space();
+    let n = fullcar::N;
+    let a = DMatrix::from_fn(n, n, |i, j| ss.a[(i, j)]);
+    let b = DMatrix::from_fn(n, 4, |i, j| ss.b[(i, U_FORCE[j])]);
+    let (ad, bd) = discretize_zoh(&a, &b, dt).ok_or(MpcConfigError::SampleTime)?;
+    let model = LtiModel {
+        a: ad,
+        b: bd,
+        c: DMatrix::from_fn(3, n, |i, j| ss.c[(Y_ACCEL[i], j)]),
+        d: Some(DMatrix::from_fn(3, 4, |i, j| {
+            ss.d[(Y_ACCEL[i], U_FORCE[j])]
+        })),
+    };
+    let travel = LinearOutput {
+        c: DMatrix::from_fn(4, n, |i, j| ss.c[(Y_DEFLECTION[i], j)]),
+        d: None,
+    };
+    Ok((model, travel))
 }

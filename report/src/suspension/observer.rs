@@ -1,0 +1,252 @@
+//! What a suspension law gets from the bus: the plant quantities the `controllers` laws take
+//! (an estimated [`Outputs`]) rebuilt from the sensor frames alone — BODY_IMU (heave
+//! acceleration, pitch and roll rates), RIDE_HEIGHT (suspension deflection per corner) and
+//! HUB_ACCEL (wheel acceleration per corner) — plus the forces the law itself commanded.
+//!
+//! - Heave velocity and displacement: the heave acceleration through a second-order washout,
+//!   `p̈ = a − 2ζω·ṗ − ω²·p` (ζ = 1/√2), i.e. a double integrator whose drift from an
+//!   accelerometer bias or a body that settles at a new height is bounded and fades at `ω`.
+//!   Pitch and roll angles: the rates through a leaky integrator `θ̇ = q − ω·θ`.
+//! - Body velocity at a corner from the rigid body: `żs_i = v + p_i·θ̇ + r_i·φ̇`,
+//!   `p = [−a, −a, b, b]` (pitch positive nose down), `r = [w, −w, w, −w]` (roll positive
+//!   left side up), as in the plant's full car.
+//! - Deflection rate: backward difference of the ride height through a first-order low-pass
+//!   (exact discretisation, `α = 1 − e^(−ω·dt)`); wheel velocity `żu = żs − ḋ`.
+//! - Dynamic tire load from the wheel's force balance (Newton on the unsprung mass):
+//!   `mu·z̈u = Fs(d) + Fd(ḋ) − u + ΔFt`, so `ΔFt = mu·z̈u − Fs(d) − Fd(ḋ) + u` with the
+//!   corner's own spring and damper laws and `u` the force commanded last tick; tire
+//!   deflection `zu − zr ≈ −ΔFt/kt` (the tire damping's share is neglected).
+//!
+//! Every estimate holds its last value between frames and restarts from zero while a message
+//! has not arrived yet. The estimated `Outputs` carries the dynamic tire load in
+//! `tire_force_n` with `static_tire_force_n = 0` (only their difference is used).
+
+use chassis_can::messages::AnyMessage;
+use controllers::bsmc::suspension_force;
+use plant::models::Outputs;
+use plant::params::{NonlinearCornerParams, QuarterCarParams, VehicleParams};
+use plant::scenario::SensorFrames;
+use serde::Deserialize;
+
+/// Index of BODY_IMU, RIDE_HEIGHT and HUB_ACCEL in [`SensorFrames`].
+const IMU: usize = 0;
+const RIDE: usize = 1;
+const HUB: usize = 3;
+
+/// Observer settings (optional `[observer]` table of an adapter file; defaults below).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObserverConfig {
+    /// Corner frequency ω/2π of the heave washout, Hz.
+    pub heave_washout_hz: f64,
+    /// Leak ω/2π of the pitch and roll angle integrators, Hz.
+    pub angle_leak_hz: f64,
+    /// Low-pass corner of the deflection-rate differentiator, Hz.
+    pub deflection_rate_filter_hz: f64,
+}
+
+impl Default for ObserverConfig {
+    /// 0.05 Hz washouts keep the body modes (≥ 1 Hz) within 3° of phase of a true integral;
+    /// the 40 Hz differentiator lags the 10–15 Hz wheel hop by under 20° while smoothing the
+    /// 0.1 mm ride-height quantisation (0.05 m/s per loop tick raw).
+    fn default() -> Self {
+        Self {
+            heave_washout_hz: 0.05,
+            angle_leak_hz: 0.05,
+            deflection_rate_filter_hz: 40.0,
+        }
+    }
+}
+
+/// A corner's spring and damper, as the law knows them from the vehicle file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum CornerLaw {
+    Linear { k: f64, c: f64 },
+    Nonlinear(NonlinearCornerParams),
+}
+
+impl CornerLaw {
+    fn force(&self, d: f64, dd: f64) -> f64 {
+        match self {
+            Self::Linear { k, c } => k * d + c * dd,
+            Self::Nonlinear(p) => suspension_force(p, d, dd),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Corner {
+    law: CornerLaw,
+    unsprung_kg: f64,
+    tire_n_per_m: f64,
+}
+
+fn linear(c: &QuarterCarParams) -> Corner {
+    Corner {
+        law: CornerLaw::Linear {
+            k: c.spring_n_per_m,
+            c: c.damper_ns_per_m,
+        },
+        unsprung_kg: c.unsprung_mass_kg,
+        tire_n_per_m: c.tire_stiffness_n_per_m,
+    }
+}
+
+fn nonlinear(c: &NonlinearCornerParams) -> Corner {
+    Corner {
+        law: CornerLaw::Nonlinear(*c),
+        unsprung_kg: c.unsprung_mass_kg,
+        tire_n_per_m: c.tire_stiffness_n_per_m,
+    }
+}
+
+/// The observer: vehicle geometry, corner laws, and the filter states.
+#[derive(Debug, Clone, Copy)]
+pub struct Observer {
+    cfg: ObserverConfig,
+    corners: [Corner; 4],
+    /// Half car: the commanded axle force is the sum of its two corner commands.
+    axle_sums: bool,
+    pa: [f64; 4],
+    ra: [f64; 4],
+    heave: f64,
+    heave_rate: f64,
+    pitch: f64,
+    roll: f64,
+    imu_seen: bool,
+    last_d: [f64; 4],
+    d_rate: [f64; 4],
+    ride_seen: bool,
+    out: Outputs,
+}
+
+impl Observer {
+    /// For a vehicle; `None` for a vehicle without an actuated suspension model.
+    #[must_use]
+    pub fn new(vehicle: &VehicleParams, cfg: ObserverConfig) -> Option<Self> {
+        let (corners, pa, ra, axle_sums) = match vehicle {
+            VehicleParams::QuarterLinear(p) => ([linear(&p.car); 4], [0.0; 4], [0.0; 4], false),
+            VehicleParams::QuarterHydraulic(p) => ([linear(&p.car); 4], [0.0; 4], [0.0; 4], false),
+            VehicleParams::QuarterNonlinear(p) => {
+                ([nonlinear(&p.corner); 4], [0.0; 4], [0.0; 4], false)
+            }
+            VehicleParams::HalfNonlinear(p) => {
+                let (a, b) = (p.body.cg_to_front_m, p.body.cg_to_rear_m);
+                let f = nonlinear(&p.front);
+                let r = nonlinear(&p.rear);
+                ([f, f, r, r], [-a, -a, b, b], [0.0; 4], true)
+            }
+            VehicleParams::FullNonlinear(p) => {
+                let (a, b, w) = (p.body.cg_to_front_m, p.body.cg_to_rear_m, p.body.roll_arm_m);
+                let f = nonlinear(&p.front);
+                let r = nonlinear(&p.rear);
+                ([f, f, r, r], [-a, -a, b, b], [w, -w, w, -w], false)
+            }
+            VehicleParams::FullAirBraking(_) => return None,
+        };
+        Some(Self {
+            cfg,
+            corners,
+            axle_sums,
+            pa,
+            ra,
+            heave: 0.0,
+            heave_rate: 0.0,
+            pitch: 0.0,
+            roll: 0.0,
+            imu_seen: false,
+            last_d: [0.0; 4],
+            d_rate: [0.0; 4],
+            ride_seen: false,
+            out: Outputs {
+                corner_used: [true; 4],
+                ..Outputs::default()
+            },
+        })
+    }
+
+    /// Advances by `dt` with this tick's frames; `applied_n` are the forces commanded on the
+    /// previous tick (FL, FR, RL, RR). Returns the estimate.
+    pub fn update(&mut self, frames: &SensorFrames, applied_n: &[f64; 4], dt: f64) -> &Outputs {
+        let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.0 };
+        let tau = std::f64::consts::TAU;
+        if let Some(AnyMessage::BodyImu(m)) = frames.latest[IMU] {
+            if self.imu_seen {
+                let w = tau * self.cfg.heave_washout_hz;
+                // Semi-implicit Euler of the washout: velocity first, then position.
+                let acc = m.heave_accel
+                    - std::f64::consts::SQRT_2 * w * self.heave_rate
+                    - w * w * self.heave;
+                self.heave_rate += acc * dt;
+                self.heave += self.heave_rate * dt;
+                let k = (-tau * self.cfg.angle_leak_hz * dt).exp();
+                let leak = tau * self.cfg.angle_leak_hz;
+                self.pitch = self.pitch * k + m.pitch_rate * (1.0 - k) / leak;
+                self.roll = self.roll * k + m.roll_rate * (1.0 - k) / leak;
+            }
+            self.imu_seen = true;
+            let o = &mut self.out;
+            o.heave_accel_mps2 = m.heave_accel;
+            o.heave_m = self.heave;
+            o.heave_rate_mps = self.heave_rate;
+            o.pitch_rad = self.pitch;
+            o.pitch_rate_radps = m.pitch_rate;
+            o.roll_rad = self.roll;
+            o.roll_rate_radps = m.roll_rate;
+        }
+        if let Some(AnyMessage::RideHeight(m)) = frames.latest[RIDE] {
+            let d = [
+                m.ride_height_fl,
+                m.ride_height_fr,
+                m.ride_height_rl,
+                m.ride_height_rr,
+            ];
+            if self.ride_seen && dt > 0.0 {
+                let alpha = 1.0 - (-tau * self.cfg.deflection_rate_filter_hz * dt).exp();
+                for ((rate, now), last) in self.d_rate.iter_mut().zip(d).zip(self.last_d) {
+                    let raw = (now - last) / dt;
+                    *rate += alpha * (raw - *rate);
+                }
+            }
+            self.last_d = d;
+            self.ride_seen = true;
+            self.out.deflection_m = d;
+            self.out.deflection_rate_mps = self.d_rate;
+        }
+        let o = &mut self.out;
+        for i in 0..4 {
+            o.body_corner_velocity_mps[i] =
+                o.heave_rate_mps + self.pa[i] * o.pitch_rate_radps + self.ra[i] * o.roll_rate_radps;
+        }
+        let hub = match frames.latest[HUB] {
+            Some(AnyMessage::HubAccel(m)) => [
+                m.hub_accel_fl,
+                m.hub_accel_fr,
+                m.hub_accel_rl,
+                m.hub_accel_rr,
+            ],
+            _ => [0.0; 4],
+        };
+        o.hub_accel_mps2 = hub;
+        for (i, c) in self.corners.iter().enumerate() {
+            let u = if self.axle_sums {
+                let j = if i < 2 { 0 } else { 2 };
+                applied_n[j] + applied_n[j + 1]
+            } else {
+                applied_n[i]
+            };
+            let load = c.unsprung_kg * hub[i] - c.law.force(o.deflection_m[i], self.d_rate[i]) + u;
+            o.tire_force_n[i] = load;
+            o.static_tire_force_n[i] = 0.0;
+            o.tire_deflection_m[i] = -load / c.tire_n_per_m;
+            o.actuator_force_n[i] = applied_n[i];
+        }
+        &self.out
+    }
+
+    /// The latest estimate.
+    #[must_use]
+    pub fn outputs(&self) -> &Outputs {
+        &self.out
+    }
+}
