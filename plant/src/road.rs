@@ -415,110 +415,108 @@ impl RoadConfig {
 }
 
 fn validate_profile(profile: &Profile) -> Result<(), RoadError> {
-    {
-        match profile {
-            Profile::CosineBump(p) => {
-                finite("profile.amplitude_m", p.amplitude_m)?;
-                positive("profile.length_m", p.length_m)?;
-                finite("profile.start_s", p.start_s)?;
+    match profile {
+        Profile::CosineBump(p) => {
+            finite("profile.amplitude_m", p.amplitude_m)?;
+            positive("profile.length_m", p.length_m)?;
+            finite("profile.start_s", p.start_s)?;
+        }
+        Profile::CosineBumpTimed(p) => {
+            finite("profile.amplitude_m", p.amplitude_m)?;
+            positive("profile.frequency_hz", p.frequency_hz)?;
+            finite("profile.start_s", p.start_s)?;
+        }
+        Profile::Sine(p) => {
+            finite("profile.amplitude_m", p.amplitude_m)?;
+            positive("profile.angular_frequency_rad_s", p.angular_frequency_rad_s)?;
+            finite("profile.start_s", p.start_s)?;
+        }
+        Profile::Step(p) => {
+            finite("profile.height_m", p.height_m)?;
+            finite("profile.start_s", p.start_s)?;
+            non_negative("profile.rise_s", p.rise_s)?;
+        }
+        Profile::HalfSines(p) => {
+            non_negative("profile.amplitude_m", p.amplitude_m)?;
+            positive("profile.frequency_hz", p.frequency_hz)?;
+            finite("profile.start_s", p.start_s)?;
+        }
+        Profile::FirstOrderRandom(p) => {
+            positive("profile.rho_per_m", p.rho_per_m)?;
+            non_negative("profile.variance_mm2", p.variance_mm2)?;
+            positive("profile.length_m", p.length_m)?;
+            positive("profile.sample_spacing_m", p.sample_spacing_m)?;
+            unit_interval("profile.left_right_correlation", p.left_right_correlation)?;
+        }
+        Profile::Iso8608(p) => {
+            positive("profile.length_m", p.length_m)?;
+            positive(
+                "profile.min_wavenumber_cycles_per_m",
+                p.min_wavenumber_cycles_per_m,
+            )?;
+            positive(
+                "profile.max_wavenumber_cycles_per_m",
+                p.max_wavenumber_cycles_per_m,
+            )?;
+            if p.max_wavenumber_cycles_per_m <= p.min_wavenumber_cycles_per_m {
+                return Err(RoadError::InvalidParameter {
+                    parameter: "profile.max_wavenumber_cycles_per_m",
+                    value: p.max_wavenumber_cycles_per_m,
+                    requirement: "greater than min_wavenumber_cycles_per_m",
+                });
             }
-            Profile::CosineBumpTimed(p) => {
-                finite("profile.amplitude_m", p.amplitude_m)?;
-                positive("profile.frequency_hz", p.frequency_hz)?;
-                finite("profile.start_s", p.start_s)?;
+            if p.length_m * p.min_wavenumber_cycles_per_m < 1.0 {
+                return Err(RoadError::InvalidParameter {
+                    parameter: "profile.length_m",
+                    value: p.length_m,
+                    requirement: "at least 1 / min_wavenumber_cycles_per_m",
+                });
             }
-            Profile::Sine(p) => {
-                finite("profile.amplitude_m", p.amplitude_m)?;
-                positive("profile.angular_frequency_rad_s", p.angular_frequency_rad_s)?;
-                finite("profile.start_s", p.start_s)?;
+            unit_interval("profile.left_right_correlation", p.left_right_correlation)?;
+        }
+        Profile::Sequence(p) => {
+            non_negative("profile.taper_m", p.taper_m)?;
+            if p.segments.is_empty() {
+                return Err(RoadError::InvalidParameter {
+                    parameter: "profile.segments",
+                    value: 0.0,
+                    requirement: "at least one segment",
+                });
             }
-            Profile::Step(p) => {
-                finite("profile.height_m", p.height_m)?;
-                finite("profile.start_s", p.start_s)?;
-                non_negative("profile.rise_s", p.rise_s)?;
-            }
-            Profile::HalfSines(p) => {
-                non_negative("profile.amplitude_m", p.amplitude_m)?;
-                positive("profile.frequency_hz", p.frequency_hz)?;
-                finite("profile.start_s", p.start_s)?;
-            }
-            Profile::FirstOrderRandom(p) => {
-                positive("profile.rho_per_m", p.rho_per_m)?;
-                non_negative("profile.variance_mm2", p.variance_mm2)?;
-                positive("profile.length_m", p.length_m)?;
-                positive("profile.sample_spacing_m", p.sample_spacing_m)?;
-                unit_interval("profile.left_right_correlation", p.left_right_correlation)?;
-            }
-            Profile::Iso8608(p) => {
-                positive("profile.length_m", p.length_m)?;
-                positive(
-                    "profile.min_wavenumber_cycles_per_m",
-                    p.min_wavenumber_cycles_per_m,
-                )?;
-                positive(
-                    "profile.max_wavenumber_cycles_per_m",
-                    p.max_wavenumber_cycles_per_m,
-                )?;
-                if p.max_wavenumber_cycles_per_m <= p.min_wavenumber_cycles_per_m {
-                    return Err(RoadError::InvalidParameter {
-                        parameter: "profile.max_wavenumber_cycles_per_m",
-                        value: p.max_wavenumber_cycles_per_m,
-                        requirement: "greater than min_wavenumber_cycles_per_m",
-                    });
-                }
-                if p.length_m * p.min_wavenumber_cycles_per_m < 1.0 {
-                    return Err(RoadError::InvalidParameter {
-                        parameter: "profile.length_m",
-                        value: p.length_m,
-                        requirement: "at least 1 / min_wavenumber_cycles_per_m",
-                    });
-                }
-                unit_interval("profile.left_right_correlation", p.left_right_correlation)?;
-            }
-            Profile::Sequence(p) => {
-                non_negative("profile.taper_m", p.taper_m)?;
-                if p.segments.is_empty() {
-                    return Err(RoadError::InvalidParameter {
-                        parameter: "profile.segments",
-                        value: 0.0,
-                        requirement: "at least one segment",
-                    });
-                }
-                for (index, seg) in p.segments.iter().enumerate() {
-                    let check = || -> Result<(), RoadError> {
-                        non_negative("from_m", seg.from_m)?;
-                        if !(seg.to_m.is_finite() && seg.to_m > seg.from_m) {
-                            return Err(RoadError::InvalidParameter {
-                                parameter: "to_m",
-                                value: seg.to_m,
-                                requirement: "finite and greater than from_m",
-                            });
-                        }
-                        if 2.0 * p.taper_m > seg.to_m - seg.from_m {
-                            return Err(RoadError::InvalidParameter {
-                                parameter: "to_m",
-                                value: seg.to_m,
-                                requirement: "at least 2·taper_m beyond from_m",
-                            });
-                        }
-                        if matches!(seg.profile, Profile::Sequence(_)) {
-                            return Err(RoadError::InvalidParameter {
-                                parameter: "profile.kind",
-                                value: 0.0,
-                                requirement: "not a sequence (sequences do not nest)",
-                            });
-                        }
-                        validate_profile(&seg.profile)
-                    };
-                    check().map_err(|e| RoadError::Segment {
-                        index,
-                        source: Box::new(e),
-                    })?;
-                }
+            for (index, seg) in p.segments.iter().enumerate() {
+                let check = || -> Result<(), RoadError> {
+                    non_negative("from_m", seg.from_m)?;
+                    if !(seg.to_m.is_finite() && seg.to_m > seg.from_m) {
+                        return Err(RoadError::InvalidParameter {
+                            parameter: "to_m",
+                            value: seg.to_m,
+                            requirement: "finite and greater than from_m",
+                        });
+                    }
+                    if 2.0 * p.taper_m > seg.to_m - seg.from_m {
+                        return Err(RoadError::InvalidParameter {
+                            parameter: "to_m",
+                            value: seg.to_m,
+                            requirement: "at least 2·taper_m beyond from_m",
+                        });
+                    }
+                    if matches!(seg.profile, Profile::Sequence(_)) {
+                        return Err(RoadError::InvalidParameter {
+                            parameter: "profile.kind",
+                            value: 0.0,
+                            requirement: "not a sequence (sequences do not nest)",
+                        });
+                    }
+                    validate_profile(&seg.profile)
+                };
+                check().map_err(|e| RoadError::Segment {
+                    index,
+                    source: Box::new(e),
+                })?;
             }
         }
-        Ok(())
     }
+    Ok(())
 }
 
 fn finite(parameter: &'static str, value: f64) -> Result<(), RoadError> {

@@ -492,3 +492,111 @@ fn unknown_fields_and_kinds_are_rejected() {
         }
     }
 }
+
+/// The demo road: a bump segment and an ISO 8608 segment laid end to end.
+#[test]
+fn sequence_lays_profiles_end_to_end_and_stays_continuous() {
+    let cfg = load("demo_bump_iso_c.toml");
+    let Profile::Sequence(seq) = &cfg.profile else {
+        panic!("demo road is not a sequence")
+    };
+    let v = cfg.speed.mps();
+    let road = Road::new(&cfg, WHEELBASE_M, 7).unwrap();
+    let z = |s: f64| road.at_distance(Wheel::FrontLeft, s, v).z_m;
+
+    // Outside every segment the road is flat.
+    for s in [0.0, 5.0, 9.99, 30.0, 39.99, 190.0, 250.0] {
+        assert_eq!(z(s), 0.0, "s = {s}");
+    }
+    // Inside the bump segment (past the taper) it is the bump alone, measured from the
+    // segment's start: A·(1 − cos(2π·u)) with the bump starting start_s·v into the segment.
+    let bump = &seq.segments[0];
+    let Profile::CosineBump(b) = &bump.profile else {
+        panic!("first segment is not a bump")
+    };
+    let bump_start = bump.from_m + b.start_s * v;
+    for k in 0..=30 {
+        let s = bump_start + b.length_m * f64::from(k) / 30.0;
+        let u = (s - bump_start) / b.length_m;
+        let expected = b.amplitude_m * (1.0 - (TAU * u).cos());
+        assert_abs_diff_eq!(z(s), expected, epsilon = 1e-12);
+    }
+    // Inside the random segment it is that ISO 8608 track, evaluated from the segment's start;
+    // the tapers take it from 0 and back to 0 without a jump.
+    let iso = &seq.segments[1];
+    let mid: Vec<f64> = (0..1000)
+        .map(|k| z(iso.from_m + 10.0 + 0.1 * f64::from(k)))
+        .collect();
+    let rms = (mid.iter().map(|x| x * x).sum::<f64>() / mid.len() as f64).sqrt();
+    assert!(rms > 1e-3, "random stretch RMS {rms} m");
+    let ds = 1e-3;
+    let mut worst_jump: f64 = 0.0;
+    let mut s = 0.0;
+    while s < 200.0 {
+        worst_jump = worst_jump.max((z(s + ds) - z(s)).abs());
+        s += ds;
+    }
+    // A continuous road: no step bigger than the slope allows over 1 mm.
+    assert!(
+        worst_jump < 2e-4,
+        "largest change over 1 mm: {worst_jump} m"
+    );
+
+    // dz/dt is the time derivative of z (slope × speed), tapers included.
+    for s in [
+        // Off the random track's grid points, where its slope is defined.
+        iso.from_m + 1.0037,
+        iso.from_m + 4.0113,
+        iso.to_m - 2.5071,
+        bump_start + 1.0,
+    ] {
+        let h = 1e-5;
+        let numeric = (z(s + h) - z(s - h)) / (2.0 * h) * v;
+        let analytic = road.at_distance(Wheel::FrontLeft, s, v).zdot_mps;
+        assert_abs_diff_eq!(analytic, numeric, epsilon = 1e-4 * (1.0 + numeric.abs()));
+    }
+}
+
+#[test]
+fn sequence_validation_names_the_segment_and_parameter() {
+    let base = load("demo_bump_iso_c.toml");
+    let segment_error = |cfg: &RoadConfig| match Road::new(cfg, 2.7, 0) {
+        Err(e @ RoadError::Segment { .. }) => e.to_string(),
+        other => panic!("expected a segment error, got {other:?}"),
+    };
+    let mut cfg = base.clone();
+    if let Profile::Sequence(p) = &mut cfg.profile {
+        p.segments[1].to_m = p.segments[1].from_m - 1.0;
+    }
+    let msg = segment_error(&cfg);
+    assert!(
+        msg.contains("profile.segments[1]") && msg.contains("to_m"),
+        "{msg}"
+    );
+    let mut cfg = base.clone();
+    if let Profile::Sequence(p) = &mut cfg.profile
+        && let Profile::CosineBump(b) = &mut p.segments[0].profile
+    {
+        b.length_m = 0.0;
+    }
+    let msg = segment_error(&cfg);
+    assert!(
+        msg.contains("profile.segments[0]") && msg.contains("profile.length_m"),
+        "{msg}"
+    );
+    let mut cfg = base.clone();
+    if let Profile::Sequence(p) = &mut cfg.profile {
+        let inner = p.clone();
+        p.segments[0].profile = Profile::Sequence(inner);
+    }
+    let msg = segment_error(&cfg);
+    assert!(msg.contains("do not nest"), "{msg}");
+    let mut cfg = base;
+    if let Profile::Sequence(p) = &mut cfg.profile {
+        p.segments.clear();
+    }
+    assert_eq!(
+        invalid_parameter(Road::new(&cfg, 2.7, 0)),
+        "profile.segments"
+    );
+}
