@@ -13,6 +13,7 @@ use chassis_can::MessageDef;
 use chassis_can::busload::{self, BusLoad};
 use chassis_can::e2e::E2eConfig;
 use chassis_can::messages;
+use controllers::pid::{PidConfig, PidConfigError};
 use controllers::skyhook::{SkyhookConfig, SkyhookConfigError};
 use serde::Deserialize;
 
@@ -62,6 +63,10 @@ struct RawCan {
     /// Skip the check that the interface exists (for `check-config` on another machine).
     #[serde(default = "yes")]
     check_interface: bool,
+    /// The plant messages on this bus (DBC names); default: all of them. Only these count
+    /// in the bus load.
+    #[serde(default)]
+    inputs: Option<Vec<String>>,
 }
 
 fn yes() -> bool {
@@ -123,6 +128,12 @@ struct RawSuspension {
     /// Skyhook parameters inline, instead of a file.
     #[serde(default)]
     skyhook: Option<SkyhookConfig>,
+    /// PID parameters: a file of the controllers' `PidConfig` (relative path).
+    #[serde(default)]
+    pid_file: Option<PathBuf>,
+    /// PID parameters inline, instead of a file.
+    #[serde(default)]
+    pid: Option<PidConfig>,
     #[serde(default)]
     estimator: RawEstimator,
 }
@@ -377,6 +388,20 @@ pub enum SuspensionLawKind {
     Passive,
     /// Skyhook / groundhook / hybrid from the `controllers` crate.
     Skyhook,
+    /// PID per corner on the estimated body velocity, from the `controllers` crate.
+    Pid,
+}
+
+impl SuspensionLawKind {
+    /// The config spelling.
+    #[must_use]
+    pub const fn label(self) -> &'static str {
+        match self {
+            Self::Passive => "passive",
+            Self::Skyhook => "skyhook",
+            Self::Pid => "pid",
+        }
+    }
 }
 
 /// Air-spring valve law.
@@ -465,6 +490,8 @@ pub struct CanConfig {
     /// Bus bitrate, bit/s (for the bus-load budget; the interface's own bitrate is set by
     /// the link bring-up, see `systemd/`).
     pub bitrate: u32,
+    /// The plant messages on this bus (all of the DBC's unless `can.inputs` narrows them).
+    pub inputs: InputSet,
 }
 
 /// Real-time settings of the loop thread.
@@ -528,6 +555,9 @@ pub struct SuspensionConfig {
     pub law: SuspensionLawKind,
     /// Skyhook parameters (validated by the controllers crate) when `law = "skyhook"`.
     pub skyhook: Option<SkyhookConfig>,
+    /// PID parameters (validated by the controllers crate) when `law = "pid"`; the output
+    /// limits never wider than the safety gate's force bound.
+    pub pid: Option<PidConfig>,
     /// Estimator.
     pub estimator: EstimatorConfig,
 }
@@ -752,6 +782,14 @@ pub enum ConfigError {
         /// The controllers crate's error (names the parameter).
         source: SkyhookConfigError,
     },
+    /// The PID law's own validation (the message names `pid.<parameter>`).
+    #[error("{path}: suspension.{source}")]
+    Pid {
+        /// File.
+        path: String,
+        /// The controllers crate's error (names the parameter).
+        source: PidConfigError,
+    },
     /// The message set does not fit the bus.
     #[error(
         "{path}: loop.rate_hz = {rate_hz} needs {load_pct:.1} % of can.bitrate = {bitrate} bit/s \
@@ -823,7 +861,7 @@ impl Config {
     /// The bus load of the configured message set (per-tick messages at the loop rate).
     #[must_use]
     pub fn bus_load(&self) -> BusLoad {
-        bus_load_at(self.timing.rate_hz, self.can.bitrate)
+        bus_load_with(self.timing.rate_hz, self.can.bitrate, self.can.inputs)
     }
 
     /// How many ticks between two frames of an output message.
@@ -862,11 +900,32 @@ pub fn ticks_per_cycle(def: &MessageDef, rate_hz: u32) -> u32 {
     n.max(1)
 }
 
-/// Bus load with the per-tick messages at `rate_hz` and our slower outputs on whole ticks.
+/// Every plant message of the DBC (the default `can.inputs`).
+#[must_use]
+pub fn all_inputs() -> InputSet {
+    Input::ALL
+        .into_iter()
+        .fold(InputSet::default(), InputSet::with)
+}
+
+/// Bus load of the whole DBC set with the per-tick messages at `rate_hz` and our slower
+/// outputs on whole ticks.
 #[must_use]
 pub fn bus_load_at(rate_hz: u32, bitrate: u32) -> BusLoad {
+    bus_load_with(rate_hz, bitrate, all_inputs())
+}
+
+/// [`bus_load_at`] for a bus that carries only the plant messages in `inputs` (our outputs
+/// are always counted: the loop sends all of them).
+#[must_use]
+pub fn bus_load_with(rate_hz: u32, bitrate: u32, inputs: InputSet) -> BusLoad {
     let period_ms = 1000.0 / f64::from(rate_hz);
-    busload::bus_load(messages::ALL, bitrate, |def| {
+    let on_bus: Vec<&'static MessageDef> = messages::ALL
+        .iter()
+        .copied()
+        .filter(|d| Input::by_id(u32::from(d.id)).is_none_or(|i| inputs.contains(i)))
+        .collect();
+    busload::bus_load(&on_bus, bitrate, |def| {
         if per_tick(def) {
             Some(period_ms)
         } else if def.sender == "CHASSISD" {
@@ -931,6 +990,40 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
             problem,
         })?;
     }
+    let on_bus = match &raw.can.inputs {
+        None => all_inputs(),
+        Some(names) => {
+            if names.is_empty() {
+                return Err(rule(
+                    "can.inputs",
+                    "empty: omit the key for all of the DBC's plant messages".into(),
+                ));
+            }
+            let mut set = InputSet::default();
+            for name in names {
+                let input = Input::by_name(name).ok_or_else(|| ConfigError::Name {
+                    path: shown.into(),
+                    key: "can.inputs",
+                    value: name.clone(),
+                    allowed: Input::names(),
+                })?;
+                set = set.with(input);
+            }
+            set
+        }
+    };
+    // An input the loop needs must be on the bus (checked against what the laws and the
+    // supervisor need below), so the bus load counts every frame the daemon relies on.
+    let needs = |input: Input, why: &str| {
+        if on_bus.contains(input) {
+            Ok(())
+        } else {
+            Err(rule(
+                "can.inputs",
+                format!("{why} needs {}, which is not listed", input.def().name),
+            ))
+        }
+    };
 
     // [loop]
     let rate = raw.timing.rate_hz;
@@ -977,7 +1070,10 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
     };
 
     // Bus load with this rate on this bitrate.
-    let load = bus_load_at(rate, raw.can.bitrate);
+    if raw.timing.clock == ClockMode::CanSync {
+        needs(Input::PlantSync, "clock = \"can-sync\"")?;
+    }
+    let load = bus_load_with(rate, raw.can.bitrate, on_bus);
     if !load.within_budget() {
         return Err(ConfigError::BusLoad {
             path: shown.into(),
@@ -1016,6 +1112,13 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
             "1 Hz up to below half the loop rate",
         ));
     }
+    let pid = validate_pid(&raw.suspension, dir).map_err(|e| match e {
+        PidProblem::Rule(key, problem) => rule(key, problem),
+        PidProblem::Param(source) => ConfigError::Pid {
+            path: shown.into(),
+            source,
+        },
+    })?;
     let skyhook = match (
         raw.suspension.law,
         raw.suspension.skyhook,
@@ -1058,17 +1161,18 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
             }
             Some(cfg)
         }
-        (SuspensionLawKind::Passive, None, None) => None,
-        (SuspensionLawKind::Passive, _, _) => {
+        (SuspensionLawKind::Passive | SuspensionLawKind::Pid, None, None) => None,
+        (law, _, _) => {
             return Err(rule(
                 "suspension.law",
-                "skyhook parameters given but law = \"passive\"".into(),
+                format!("skyhook parameters given but law = \"{}\"", law.label()),
             ));
         }
     };
-    let suspension = SuspensionConfig {
+    let mut suspension = SuspensionConfig {
         law: raw.suspension.law,
         skyhook,
+        pid,
         estimator: EstimatorConfig {
             heave_leak_hz: est.heave_leak_hz,
             deflection_rate_filter_hz: est.deflection_rate_filter_hz,
@@ -1120,6 +1224,23 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
             "supervisor.required",
             "law = \"skyhook\" needs BODY_IMU and RIDE_HEIGHT among the required inputs".into(),
         ));
+    }
+    if suspension.law == SuspensionLawKind::Pid && !required.contains(Input::BodyImu) {
+        return Err(rule(
+            "supervisor.required",
+            "law = \"pid\" needs BODY_IMU among the required inputs".into(),
+        ));
+    }
+    for input in required.iter() {
+        needs(input, "supervisor.required")?;
+    }
+    if air_valves.law == ValveLawKind::Levelling {
+        needs(Input::RideHeight, "air_valves.law = \"levelling\"")?;
+    }
+    if abs.law != AbsLawKind::PassThrough {
+        let why = format!("abs.law = \"{}\"", abs.law.label());
+        needs(Input::WheelSpeed, &why)?;
+        needs(Input::VehicleRef, &why)?;
     }
     let arm = ms(
         "supervisor.arm_ms",
@@ -1210,6 +1331,16 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
         period_ms,
         1000.0,
     )?;
+    if let Some(p) = &mut suspension.pid {
+        // The PID's own limits never wider than the gate's, so its anti-windup sees the
+        // saturation that really happens.
+        p.output_min = p.output_min.max(-force_max);
+        p.output_max = p.output_max.min(force_max);
+        controllers::pid::Pid::new(*p).map_err(|source| ConfigError::Pid {
+            path: shown.into(),
+            source,
+        })?;
+    }
     let limits = Limits {
         force_max_n: force_max,
         force_slew_n_per_s: force_slew * 1000.0,
@@ -1365,6 +1496,7 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
         can: CanConfig {
             interface: iface,
             bitrate: raw.can.bitrate,
+            inputs: on_bus,
         },
         timing: LoopConfig {
             rate_hz: rate,
@@ -1493,6 +1625,42 @@ fn validate_valves(raw: &RawValves, dir: &Path) -> Result<ValveConfig, KeyProble
     }
 }
 
+enum PidProblem {
+    Rule(&'static str, String),
+    Param(PidConfigError),
+}
+
+/// The PID law's parameters, from `pid_file` or an inline `[suspension.pid]`, validated by
+/// the controllers crate (output limits are narrowed to the gate's later).
+fn validate_pid(raw: &RawSuspension, dir: &Path) -> Result<Option<PidConfig>, PidProblem> {
+    match (raw.law, raw.pid, &raw.pid_file) {
+        (_, Some(_), Some(_)) => Err(PidProblem::Rule(
+            "suspension.pid",
+            "give either pid_file or an inline [suspension.pid], not both".into(),
+        )),
+        (SuspensionLawKind::Pid, inline, file) => {
+            let cfg = match (inline, file) {
+                (Some(c), None) => c,
+                (None, Some(f)) => load_params::<PidConfig>(&dir.join(f))
+                    .map_err(|m| PidProblem::Rule("suspension.pid_file", m))?,
+                _ => {
+                    return Err(PidProblem::Rule(
+                        "suspension.pid_file",
+                        "law = \"pid\" needs pid_file or an inline [suspension.pid]".into(),
+                    ));
+                }
+            };
+            controllers::pid::Pid::new(cfg).map_err(PidProblem::Param)?;
+            Ok(Some(cfg))
+        }
+        (_, None, None) => Ok(None),
+        (law, _, _) => Err(PidProblem::Rule(
+            "suspension.law",
+            format!("PID parameters given but law = \"{}\"", law.label()),
+        )),
+    }
+}
+
 fn load_skyhook(path: &Path) -> Result<SkyhookConfig, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read: {e}"))?;
     toml::from_str(&text).map_err(|e| one_line(&e.to_string()))
@@ -1585,8 +1753,24 @@ impl fmt::Display for Plan<'_> {
             v.name, v.model, v.cg_to_front_m, v.cg_to_rear_m, v.roll_arm_m
         )?;
         let fallback = match c.suspension.law {
-            SuspensionLawKind::Skyhook => "skyhook -> skyhook on BODY_IMU alone -> passive",
-            SuspensionLawKind::Passive => "passive",
+            SuspensionLawKind::Skyhook => {
+                "skyhook -> skyhook on BODY_IMU alone -> passive".to_string()
+            }
+            SuspensionLawKind::Pid => {
+                let p = c.suspension.pid.unwrap_or_else(|| {
+                    controllers::pid::PidConfig::from_gains(controllers::pid::ParallelGains {
+                        kp: 0.0,
+                        ki: 0.0,
+                        kd: 0.0,
+                    })
+                });
+                format!(
+                    "pid on the body velocity per corner (kp {}, ki {}, kd {}, output {}..{} N) \
+                     -> passive",
+                    p.kp, p.ki, p.kd, p.output_min, p.output_max
+                )
+            }
+            SuspensionLawKind::Passive => "passive".to_string(),
         };
         writeln!(
             f,
@@ -1599,6 +1783,14 @@ impl fmt::Display for Plan<'_> {
                 AbsLawKind::PidSlip => "pid-slip (pass-through without wheel speed or reference)",
             }
         )?;
+        if c.can.inputs != all_inputs() {
+            let on: Vec<&str> = c.can.inputs.iter().map(|i| i.def().name).collect();
+            writeln!(
+                f,
+                "plant messages on the bus (can.inputs): {}",
+                on.join(", ")
+            )?;
+        }
         let req: Vec<&str> = c.supervisor.required.iter().map(|i| i.def().name).collect();
         writeln!(f, "required inputs (Active): {}", req.join(", "))?;
         let l = &c.limits;

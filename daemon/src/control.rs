@@ -16,12 +16,15 @@ use controllers::abs::{
     AbsInput, AbsPid, AbsPidState, Levelling, LevellingInput, LevellingState, RuleAbs, RuleAbsState,
 };
 use controllers::passive::{Passive, PassiveConfig};
+use controllers::pid::{Pid, PidInput, PidState};
 use controllers::skyhook::{Skyhook, SkyhookConfig, SkyhookLawConfig};
 
 use crate::config::{
     AbsConfig, AbsLawKind, SuspensionConfig, SuspensionLawKind, ValveConfig, ValveLawKind,
 };
 use crate::estimator::Estimate;
+
+use std::cell::Cell;
 
 /// A signal group (one message's values) with its validity and reception time.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -81,7 +84,11 @@ impl ControlOutput {
 }
 
 /// The suspension laws available to the loop: the configured one and its fallbacks.
-#[derive(Debug, Clone, Copy)]
+///
+/// The skyhook laws are stateless; the PID keeps one state per corner inside (a `Cell`, so
+/// the loop calls [`Suspension::step`] through a shared reference): it restarts from rest
+/// whenever its input is lost, and on [`Suspension::reset`].
+#[derive(Debug, Clone)]
 pub struct Suspension {
     kind: SuspensionLawKind,
     passive: Passive,
@@ -92,6 +99,9 @@ pub struct Suspension {
     /// Pure skyhook on the body velocity alone: the fallback when the ride height is lost.
     sky_only: Option<Skyhook>,
     full_label: SuspController,
+    /// The PID law (`law = "pid"`), one loop per corner with the same gains.
+    pid: Option<Pid>,
+    pid_state: Cell<[PidState; 4]>,
 }
 
 fn sky_only(law: &SkyhookLawConfig) -> SkyhookLawConfig {
@@ -134,7 +144,12 @@ impl Suspension {
                     label,
                 )
             }
+            (SuspensionLawKind::Pid, _) => (None, None, false, SuspController::Pid),
             _ => (None, None, false, SuspController::Passive),
+        };
+        let pid = match (cfg.law, cfg.pid) {
+            (SuspensionLawKind::Pid, Some(p)) => Some(Pid::new(p)?),
+            _ => None,
         };
         Ok(Self {
             kind: cfg.law,
@@ -142,8 +157,20 @@ impl Suspension {
             full,
             full_needs_wheel: needs,
             sky_only: sky,
-            full_label: label,
+            full_label: if cfg.law == SuspensionLawKind::Pid && pid.is_none() {
+                SuspController::Passive
+            } else {
+                label
+            },
+            pid,
+            pid_state: Cell::new([PidState::default(); 4]),
         })
+    }
+
+    /// Returns the stateful laws to rest (the PID's integrators and derivative filters), for
+    /// a restart after the outputs were off.
+    pub fn reset(&self) {
+        self.pid_state.set([PidState::default(); 4]);
     }
 
     /// The configured law's label.
@@ -157,6 +184,28 @@ impl Suspension {
     #[must_use]
     pub fn step(&self, input: &ControlInput, dt: f64) -> ([f64; 4], SuspController) {
         let est = &input.estimate;
+        if let Some(pid) = &self.pid {
+            if est.body_valid {
+                // Seeds 003/004: PID on the sprung mass's motion with reference 0, force out
+                // (u = Kp·e + Ki·∫e + Kd·ė, e = r − y). Here y is each corner's estimated body
+                // velocity żs: Kp acts as a skyhook damper, Ki on the (leaky) body travel, Kd
+                // on the body acceleration. Positive force pushes body and wheel apart, so a
+                // rising body (żs > 0, e < 0) gets a negative force.
+                let mut state = self.pid_state.get();
+                let mut force = [0.0; 4];
+                for ((f, s), c) in force.iter_mut().zip(&mut state).zip(&est.corners) {
+                    let i = PidInput {
+                        setpoint: 0.0,
+                        measurement: c.body_mps,
+                    };
+                    *f = pid.step(s, &i, dt).output;
+                }
+                self.pid_state.set(state);
+                return (force, SuspController::Pid);
+            }
+            // Input lost: passive now, and the PID starts from rest when it returns.
+            self.reset();
+        }
         if self.kind == SuspensionLawKind::Skyhook {
             if let Some(full) = &self.full
                 && est.body_valid
@@ -347,6 +396,7 @@ mod tests {
         Suspension::new(&SuspensionConfig {
             law: SuspensionLawKind::Skyhook,
             skyhook: Some(SkyhookConfig { front: l, rear: l }),
+            pid: None,
             estimator: EstimatorConfig {
                 heave_leak_hz: 0.3,
                 deflection_rate_filter_hz: 40.0,
@@ -404,11 +454,85 @@ mod tests {
         assert!((f[0] + 300.0).abs() < 1e-9);
     }
 
+    fn pid_law(kp: f64, ki: f64, max: f64) -> Suspension {
+        Suspension::new(&SuspensionConfig {
+            law: SuspensionLawKind::Pid,
+            skyhook: None,
+            pid: Some(controllers::pid::PidConfig {
+                kp,
+                ki,
+                kd: 0.0,
+                derivative_filter_s: 0.0,
+                output_min: -max,
+                output_max: max,
+                anti_windup: controllers::pid::AntiWindup::Conditional,
+            }),
+            estimator: EstimatorConfig {
+                heave_leak_hz: 0.3,
+                deflection_rate_filter_hz: 40.0,
+            },
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn pid_opposes_the_body_velocity_and_integrates_it() {
+        let s = pid_law(2000.0, 1000.0, 3000.0);
+        assert_eq!(s.configured(), SuspController::Pid);
+        let dt = 0.001;
+        // Tick 1: only the proportional part, −2000·0.1 = −200 N (the integral starts at 0).
+        let (f, l) = s.step(&input(0.1, 0.0, true, false), dt);
+        assert_eq!(l, SuspController::Pid);
+        assert!((f[0] + 200.0).abs() < 1e-9, "{f:?}");
+        // Tick 2: plus Ki·e·dt of tick 1 = 1000·(−0.1)·0.001 = −0.1 N.
+        let (f, _) = s.step(&input(0.1, 0.0, true, false), dt);
+        assert!((f[2] + 200.1).abs() < 1e-9, "{f:?}");
+        // Per corner, each with its own state: the same input gives the same force.
+        assert!(f.iter().all(|x| (x - f[0]).abs() < 1e-12));
+    }
+
+    #[test]
+    fn pid_falls_back_to_passive_and_restarts_from_rest() {
+        let s = pid_law(0.0, 1000.0, 3000.0);
+        let dt = 0.001;
+        for _ in 0..10 {
+            let _ = s.step(&input(0.5, 0.0, true, false), dt);
+        }
+        // Ten ticks of Ki·e·dt = −0.5 N each: the next output is −5 N.
+        let (f, _) = s.step(&input(0.5, 0.0, true, false), dt);
+        assert!((f[1] + 5.0).abs() < 1e-9, "{f:?}");
+        // Body velocity lost: passive, and the integral is gone when it returns.
+        let (f, l) = s.step(&input(0.5, 0.0, false, false), dt);
+        assert_eq!((f, l), ([0.0; 4], SuspController::Passive));
+        let (f, l) = s.step(&input(0.5, 0.0, true, false), dt);
+        assert_eq!((f, l), ([0.0; 4], SuspController::Pid));
+        // reset() does the same.
+        let _ = s.step(&input(0.5, 0.0, true, false), dt);
+        s.reset();
+        let (f, _) = s.step(&input(0.5, 0.0, true, false), dt);
+        assert_eq!(f, [0.0; 4]);
+    }
+
+    #[test]
+    fn pid_output_is_limited_and_does_not_wind_up() {
+        let s = pid_law(1000.0, 100_000.0, 300.0);
+        let dt = 0.001;
+        for _ in 0..1000 {
+            let (f, _) = s.step(&input(1.0, 0.0, true, false), dt);
+            assert!(f.iter().all(|x| (-300.0..=300.0).contains(x)), "{f:?}");
+        }
+        // The integrator held while saturated: one tick of the opposite velocity leaves
+        // saturation at once (a wound-up integral would keep it at −300 N).
+        let (f, _) = s.step(&input(-1.0, 0.0, true, false), dt);
+        assert!(f[0] > -300.0, "{f:?}");
+    }
+
     #[test]
     fn passive_law_is_always_zero() {
         let s = Suspension::new(&SuspensionConfig {
             law: SuspensionLawKind::Passive,
             skyhook: None,
+            pid: None,
             estimator: EstimatorConfig {
                 heave_leak_hz: 0.3,
                 deflection_rate_filter_hz: 40.0,

@@ -106,3 +106,144 @@ fn check_config_prints_the_plan_and_errors_exit_78_naming_the_key() {
         "{err}"
     );
 }
+
+fn load_text(text: &str) -> Result<Config, chassisd::ConfigError> {
+    Config::from_toml(text, &common::source())
+}
+
+/// The latency bench's configuration: PID at 1 kHz on a bus that carries only PLANT_SYNC and
+/// BODY_IMU. The budget is the computed one, not bypassed: the same file with the whole DBC
+/// set on the bus is refused.
+#[test]
+fn pid_bench_configuration_fits_the_budget_only_with_its_narrow_message_set() {
+    let bench = shipped("bench-pid-1khz.toml");
+    assert_eq!(bench.timing.rate_hz, 1000);
+    assert_eq!(bench.timing.clock, ClockMode::CanSync);
+    assert_eq!(bench.suspension.law, SuspensionLawKind::Pid);
+    let pid = bench.suspension.pid.expect("PID parameters");
+    assert_eq!((pid.kp, pid.ki, pid.kd), (3000.0, 2000.0, 0.0));
+    // Hand computation (55 + 10·dlc bits per frame): every 1 ms SYNC 115 + BODY_IMU,
+    // ACTUATOR_FORCE_CMD, CHASSISD_STATUS 3 × 135; ABS_CMD 135 every 5 ms; AIR_VALVE_CMD 115
+    // every 10 ms.
+    let expected = (115.0 + 3.0 * 135.0) * 1000.0 + 135.0 * 200.0 + 115.0 * 100.0;
+    let load = bench.bus_load();
+    assert!(
+        (load.total_bits_per_second - expected).abs() < 1e-6,
+        "{}",
+        load.total_bits_per_second
+    );
+    assert_eq!(load.messages.len(), 6);
+    assert!(load.within_budget());
+    let plan = Plan(&bench).to_string();
+    assert!(plan.contains("55.9 % of 1000000 bit/s"), "{plan}");
+    assert!(plan.contains("can.inputs): PLANT_SYNC, BODY_IMU"), "{plan}");
+
+    // The same file with every plant message on the bus does not fit.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/daemon/bench-pid-1khz.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("check_interface = true", "check_interface = false")
+        .replace("inputs = [\"PLANT_SYNC\", \"BODY_IMU\"]", "");
+    let err = Config::from_toml(&text, &path).unwrap_err().to_string();
+    assert!(
+        err.contains("loop.rate_hz = 1000 needs") && err.contains("over the 60 % budget"),
+        "{err}"
+    );
+}
+
+const PID: &str = r#"
+[suspension.pid]
+kp = 3000.0
+ki = 100.0
+"#;
+
+fn pid_config(extra: &str) -> String {
+    let base = common::BASE.replace(
+        "law = \"skyhook\"\nskyhook_file = \"../controllers/skyhook_active.toml\"",
+        "law = \"pid\"",
+    );
+    format!("{base}\n{extra}")
+}
+
+#[test]
+fn pid_law_loads_with_its_limits_narrowed_to_the_gate() {
+    let c = load_text(&pid_config(PID)).unwrap();
+    let p = c.suspension.pid.unwrap();
+    // The file's limits are open (±inf by default): narrowed to limits.force_max_n.
+    assert_eq!((p.output_min, p.output_max), (-3000.0, 3000.0));
+    // Narrower limits of its own are kept.
+    let c = load_text(&pid_config(&format!(
+        "{PID}output_min = -500.0\noutput_max = 800.0"
+    )))
+    .unwrap();
+    let p = c.suspension.pid.unwrap();
+    assert_eq!((p.output_min, p.output_max), (-500.0, 800.0));
+    // From a file of the controllers' PidConfig (seed 004's root-locus gains).
+    let c = load_text(&pid_config("").replace(
+        "law = \"pid\"",
+        "law = \"pid\"\npid_file = \"../controllers/pid_seed004_root_locus.toml\"",
+    ));
+    let c = c.unwrap_or_else(|e| panic!("{e}"));
+    let p = c.suspension.pid.unwrap();
+    assert_eq!((p.kp, p.ki, p.kd), (1.5, 10.0, 0.1));
+}
+
+#[test]
+fn pid_and_bus_set_errors_name_the_key() {
+    let cases: [(String, &str); 9] = [
+        (
+            pid_config("[suspension.pid]\nkp = -1.0"),
+            "suspension.pid.kp: must be finite and >= 0",
+        ),
+        (
+            pid_config("[suspension.pid]\nkp = 1.0\nderivative_filter_s = -0.1"),
+            "suspension.pid.derivative_filter_s",
+        ),
+        (
+            pid_config(""),
+            "suspension.pid_file: law = \"pid\" needs pid_file",
+        ),
+        (
+            format!("{}\n{PID}", common::BASE),
+            "suspension.law: PID parameters given but law = \"skyhook\"",
+        ),
+        (
+            pid_config(&format!(
+                "{PID}\n[suspension.skyhook.front]\nc_sky_ns_per_m = 1.0\n[suspension.skyhook.rear]\nc_sky_ns_per_m = 1.0"
+            )),
+            "suspension.law: skyhook parameters given but law = \"pid\"",
+        ),
+        (
+            pid_config(PID).replace("arm_ms = 10", "arm_ms = 10\nrequired = [\"RIDE_HEIGHT\"]"),
+            "law = \"pid\" needs BODY_IMU among the required inputs",
+        ),
+        (
+            pid_config(PID).replace(
+                "check_interface = false",
+                "check_interface = false\ninputs = [\"BODY_IMU\", \"NOPE\"]",
+            ),
+            "can.inputs = \"NOPE\" is not allowed",
+        ),
+        (
+            pid_config(PID).replace(
+                "check_interface = false",
+                "check_interface = false\ninputs = [\"BODY_IMU\"]",
+            ),
+            "can.inputs: supervisor.required needs RIDE_HEIGHT, which is not listed",
+        ),
+        (
+            pid_config(PID)
+                .replace(
+                    "check_interface = false",
+                    "check_interface = false\ninputs = [\"BODY_IMU\"]",
+                )
+                .replace("clock = \"monotonic\"", "clock = \"can-sync\""),
+            "can.inputs: clock = \"can-sync\" needs PLANT_SYNC, which is not listed",
+        ),
+    ];
+    for (text, want) in cases {
+        let err = load_text(&text).unwrap_err().to_string();
+        assert!(err.contains(want), "want {want:?}, got {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+    }
+}
