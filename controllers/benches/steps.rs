@@ -1,5 +1,7 @@
 //! One `step` of each controller. Goals: PID and skyhook ≤ 100 ns, IT2 supervisor ≤ 5 µs,
 //! MPC quarter car (4 states, 1 input, Np 10, Nc 5, force and travel constraints) ≤ 50 µs,
+//! MPC full car (14 states, 4 forces, Np 10, Nc 5, force and travel constraints per corner)
+//! ≤ 300 µs,
 //! LQR full car (14 states, 4 forces) ≤ 1 µs, BSMC full car (3 laws, 4 forces) ≤ 2 µs.
 
 #[path = "../tests/common/mod.rs"]
@@ -13,7 +15,7 @@ use controllers::abs::{AbsInput, AbsPid, AbsPidConfig, Levelling, LevellingInput
 use controllers::bsmc::{BsmcInput, FullBsmc, QuarterBsmc};
 use controllers::fuzzy::{FuzzySupervisor, FuzzySupervisorConfig, It2Input, TypeReduction};
 use controllers::lqr::{FullCarLqr, QuarterCarLqr};
-use controllers::mpc::{Mpc, MpcConfig, MpcInput, MpcPath};
+use controllers::mpc::{Mpc, MpcConfig, MpcInput, MpcPath, full_car_model};
 use controllers::pid::{Pid, PidConfig, PidInput};
 use controllers::skyhook::{CornerVelocities, Skyhook, SkyhookLaw};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -126,6 +128,32 @@ fn mpc(c: &mut Criterion) {
     );
 }
 
+fn mpc_full_car(c: &mut Criterion) {
+    let (model, travel) = full_car_model(&common::seed001_full(), common::LOOP_PERIOD_S).unwrap();
+    let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
+    let mpc = Mpc::new(cfg, &model, Some(&travel)).unwrap();
+    let mut s = mpc.new_state();
+    // Front-left wheel 0.13 m below the body and closing fast, the body heaving up: the travel
+    // and force constraints are active, so the QP is solved.
+    let mut hard = [0.0; 14];
+    hard[plant::models::full::ZU[0]] = -0.13;
+    hard[plant::models::full::VZG] = 0.3;
+    hard[plant::models::full::VZU[0]] = -0.8;
+    let next = &model.a * nalgebra::DVector::from_row_slice(&hard);
+    let inp = MpcInput::from_slices(next.as_slice(), &[0.0; 3]).unwrap();
+    mpc.initialize(&mut s, &hard, &[0.0; 4]);
+    assert_eq!(
+        mpc.step(&mut s, &inp, common::LOOP_PERIOD_S).path,
+        MpcPath::Solver
+    );
+    c.bench_function("mpc_full_car_step_constraints_active", |b| {
+        b.iter(|| {
+            mpc.initialize(&mut s, &hard, &[0.0; 4]);
+            black_box(mpc.step(&mut s, black_box(&inp), common::LOOP_PERIOD_S))
+        });
+    });
+}
+
 fn abs(c: &mut Criterion) {
     let sup = FuzzySupervisor::new(common::load_config::<FuzzySupervisorConfig>(
         "fuzzy_supervisor_seed000.toml",
@@ -220,5 +248,15 @@ fn bsmc(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, pid, skyhook, fuzzy, mpc, abs, lqr, bsmc);
+criterion_group!(
+    benches,
+    pid,
+    skyhook,
+    fuzzy,
+    mpc,
+    mpc_full_car,
+    abs,
+    lqr,
+    bsmc
+);
 criterion_main!(benches);

@@ -351,11 +351,13 @@ impl PidLoop {
     }
 }
 
-/// A PID on one signal of corner FL (quarter cars), output a force.
+/// One PID per actuated corner (corner FL on quarter cars) on the same signal of each
+/// corner, output a force.
 #[derive(Debug)]
 struct PidAdapter {
     pid: Pid,
-    state: PidState,
+    state: [PidState; 4],
+    corners: usize,
     cfg: PidLoopConfig,
     obs: Observer,
     setpoint: f64,
@@ -368,7 +370,8 @@ struct PidAdapter {
 impl PidAdapter {
     fn new(pl: &PidLoop, pid: Pid, scenario: &Scenario, name: String) -> Option<Self> {
         Some(Self {
-            state: pid.new_state(),
+            state: [pid.new_state(); 4],
+            corners: if is_quarter(&scenario.vehicle) { 1 } else { 4 },
             pid,
             cfg: pl.config,
             obs: Observer::new(&scenario.vehicle, pl.observer)?,
@@ -409,28 +412,37 @@ impl ControlLaw for PidAdapter {
         &self.name
     }
     fn step(&mut self, _t: f64, frames: &SensorFrames, dt: f64) -> Commands {
-        let o = self.obs.update(frames, &self.applied, dt);
-        let y = match self.cfg.measured {
-            PidMeasured::Travel => o.deflection_m[0],
-            PidMeasured::BodyToRoad => o.deflection_m[0] + o.tire_deflection_m[0],
-            PidMeasured::Body => o.heave_m,
-        };
-        self.last_measurement = y;
-        let out = self.pid.step(
-            &mut self.state,
-            &PidInput {
-                setpoint: self.setpoint,
-                measurement: y,
-            },
-            dt,
-        );
-        let f = out.output * self.cfg.force_per_unit_n;
+        let mut f = [0.0; 4];
         let lim = force_cmd_limit();
-        self.at_limit = f.abs() >= lim;
-        let f = f.clamp(-lim, lim);
-        self.applied = [f, 0.0, 0.0, 0.0];
+        self.at_limit = false;
+        // The half car's plant sums the two corner commands of an axle.
+        let share = if self.obs.sums_axles() { 0.5 } else { 1.0 };
+        self.obs.update(frames, &self.applied, dt);
+        for (i, fi) in f.iter_mut().enumerate().take(self.corners) {
+            let o = self.obs.outputs();
+            let y = match self.cfg.measured {
+                PidMeasured::Travel => o.deflection_m[i],
+                PidMeasured::BodyToRoad => o.deflection_m[i] + o.tire_deflection_m[i],
+                PidMeasured::Body => self.obs.corner_heave_m(i),
+            };
+            if i == 0 {
+                self.last_measurement = y;
+            }
+            let out = self.pid.step(
+                &mut self.state[i],
+                &PidInput {
+                    setpoint: self.setpoint,
+                    measurement: y,
+                },
+                dt,
+            );
+            let u = out.output * self.cfg.force_per_unit_n * share;
+            self.at_limit |= u.abs() >= lim;
+            *fi = u.clamp(-lim, lim);
+        }
+        self.applied = f;
         Commands {
-            force_n: self.applied,
+            force_n: f,
             ..Commands::default()
         }
     }
@@ -594,9 +606,6 @@ pub fn build_law(
     let dt = 1.0 / scenario.file.loop_rate_hz;
     match name {
         "pid" => {
-            if !is_quarter(v) {
-                return Err(vehicle_err("the seed PIDs are quarter-car loops"));
-            }
             let pl = PidLoop::load(path)?;
             let pid = Pid::new(pl.pid_config(scenario, path)?).map_err(|e| config_err(path, e))?;
             let label = match pl.gains {

@@ -244,6 +244,18 @@ impl Observer {
         &self.out
     }
 
+    /// Estimated body displacement above corner `i` (heave plus pitch and roll arms), m.
+    #[must_use]
+    pub fn corner_heave_m(&self, i: usize) -> f64 {
+        self.out.heave_m + self.pa[i] * self.out.pitch_rad + self.ra[i] * self.out.roll_rad
+    }
+
+    /// True for the half car, whose plant sums the two corner commands of an axle.
+    #[must_use]
+    pub fn sums_axles(&self) -> bool {
+        self.axle_sums
+    }
+
     /// The latest estimate.
     #[must_use]
     pub fn outputs(&self) -> &Outputs {

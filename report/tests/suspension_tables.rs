@@ -1,0 +1,151 @@
+//! The suspension seed tables (seeds 001–004) on our models: each table's ranking is
+//! reproduced with every constraint satisfied, or the table says why not in a note.
+
+use std::path::PathBuf;
+
+use report::suspension::tables::{self, Cell, Configs, SeedTable};
+
+fn configs() -> Configs {
+    Configs::new(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".."))
+}
+
+fn show(t: &SeedTable) {
+    println!("{t:#?}");
+}
+
+/// The shape every renderer relies on: one cell per column in both figure sets.
+fn check_shape(t: &SeedTable) {
+    assert!(!t.title.is_empty() && !t.source.is_empty());
+    assert!(!t.rows.is_empty());
+    for r in &t.rows {
+        assert_eq!(r.ours.len(), t.columns.len(), "{}", r.label);
+        assert_eq!(r.seed.len(), t.columns.len(), "{}", r.label);
+    }
+}
+
+/// A ranking not reproduced must be explained by a note naming what differs.
+fn check_ranking_or_note(t: &SeedTable) {
+    if !t.ranking_reproduced {
+        assert!(
+            t.notes.iter().any(|n| n.contains("not")),
+            "{}: ranking not reproduced and no note says so",
+            t.title
+        );
+    }
+}
+
+fn num(c: &Cell) -> f64 {
+    match c {
+        Cell::Num(x) => *x,
+        other => panic!("not a number: {other:?}"),
+    }
+}
+#[test]
+fn seed001_bsmc_pid_passive_on_three_cars() {
+    let t = tables::seed001(&configs()).unwrap();
+    show(&t);
+    check_shape(&t);
+    check_ranking_or_note(&t);
+    assert_eq!(t.rows.len(), 9);
+    // Quarter and half car: BSMC beats PID beats passive on peak displacement and
+    // acceleration, every constraint satisfied (measured; the notes name any car where not).
+    for car in ["quarter", "half"] {
+        let row = |law: &str| {
+            t.rows
+                .iter()
+                .find(|r| r.label == format!("{car} / {law}"))
+                .unwrap()
+        };
+        let (b, p, q) = (row("bsmc"), row("pid"), row("passive"));
+        for k in 0..2 {
+            assert!(num(&b.ours[k]) < num(&p.ours[k]), "{car} column {k}");
+            assert!(num(&p.ours[k]) < num(&q.ours[k]), "{car} column {k}");
+        }
+        for r in [b, p, q] {
+            assert_eq!(r.ours[5], Cell::Flag(true), "{}", r.label);
+        }
+    }
+    // A violated constraint or a lost ranking is always written down.
+    if !t.constraints_satisfied {
+        assert!(t.notes.iter().any(|n| n.contains("constraint violated")));
+    }
+    for r in &t.rows {
+        if r.ours[5] == Cell::Flag(false) {
+            assert!(
+                t.notes
+                    .iter()
+                    .any(|n| n.contains(&r.label.replace(" / ", " car, ")))
+            );
+        }
+    }
+}
+
+#[test]
+fn seed002_table1_passive_pid_mpc() {
+    let t = tables::seed002(&configs()).unwrap();
+    show(&t);
+    check_shape(&t);
+    check_ranking_or_note(&t);
+    assert_eq!(t.rows.len(), 9);
+    // Every ranking pair that fails is named in a note with its road.
+    for road in ["sine", "step", "random"] {
+        let row = |law: &str| {
+            t.rows
+                .iter()
+                .find(|r| r.label == format!("{road} / {law}"))
+                .unwrap()
+        };
+        for (better, worse) in [("mpc", "pid"), ("pid", "passive")] {
+            let (b, w) = (row(better), row(worse));
+            let holds = num(&b.ours[0]) < num(&w.ours[0]) && num(&b.ours[1]) < num(&w.ours[1]);
+            if !holds {
+                let tag = format!("{road}: {better} does not beat {worse}");
+                assert!(
+                    t.notes.iter().any(|n| n.starts_with(&tag)),
+                    "missing note {tag}"
+                );
+            }
+        }
+    }
+    // The seed's figures are carried unchanged from configs/published/seed002.toml.
+    assert_eq!(t.rows[0].seed[0], Cell::Num(7.682));
+    assert_eq!(t.rows[8].seed[1], Cell::Num(0.332));
+}
+
+#[test]
+fn seed003_ziegler_nichols_and_table4() {
+    let t = tables::seed003(&configs()).unwrap();
+    show(&t);
+    check_shape(&t);
+    check_ranking_or_note(&t);
+    let kcr = t
+        .rows
+        .iter()
+        .find(|r| r.label.starts_with("Kcr, spool"))
+        .unwrap();
+    assert_eq!(kcr.seed[0], Cell::Num(4.915));
+    assert_eq!(kcr.seed[1], Cell::Num(0.115));
+    assert!(num(&kcr.ours[0]) > 0.0 && num(&kcr.ours[1]) > 0.0);
+    // Seed Table 4's reductions, from the published figures: 78 %, 71 %, 60 %.
+    let red: Vec<f64> = t.rows[..3].iter().map(|r| num(&r.seed[2])).collect();
+    assert!((red[0] - 78.0).abs() < 0.5 && (red[1] - 71.0).abs() < 0.5);
+    assert!((red[2] - 60.0).abs() < 0.5);
+    if !t.ranking_reproduced {
+        assert!(t.notes.iter().any(|n| n.contains("Ranking not reproduced")));
+    }
+}
+
+#[test]
+fn seed004_step_response() {
+    let t = tables::seed004(&configs()).unwrap();
+    show(&t);
+    check_shape(&t);
+    check_ranking_or_note(&t);
+    assert_eq!(t.rows[0].seed[0], Cell::Num(60.0));
+    assert_eq!(t.rows[1].seed[0], Cell::Num(32.8));
+    // The passive car overshoots its road step (a lightly damped body mode).
+    assert!(num(&t.rows[0].ours[0]) > 20.0);
+    if !t.ranking_reproduced {
+        assert!(t.notes.iter().any(|n| n.contains("not fully reproduced")));
+    }
+}
