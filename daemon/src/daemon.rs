@@ -260,7 +260,8 @@ async fn supervise(
     log.flush();
     let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
     if let Some(h) = recorder {
-        let _ = h.join();
+        // Off the runtime thread: a recorder stuck on its file must not stall this runtime.
+        let _ = tokio::task::spawn_blocking(move || h.join()).await;
     }
     if let Some(t) = status_task {
         t.abort();
@@ -288,12 +289,47 @@ async fn signals(shutdown: Shutdown) {
         };
         seen += 1;
         if seen == 1 {
+            // From now on the next SIGTERM/SIGINT ends the process from the signal handler
+            // itself: the shutdown sequence may be held up (a stuck recording file, a full log
+            // pipe) with this runtime blocked, and the second signal must still work.
+            exit_on_next_signal();
             tracing::info!(signal = name, "stopping: sending the safe command set");
             let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
             shutdown.trigger();
         } else {
+            // A second signal that reached this task before the handler was replaced.
             tracing::warn!(signal = name, "second signal: exiting at once");
-            std::process::exit(130);
+            std::process::exit(SECOND_SIGNAL_EXIT);
+        }
+    }
+}
+
+/// Exit status after a second SIGTERM/SIGINT.
+pub const SECOND_SIGNAL_EXIT: i32 = 130;
+
+extern "C" fn exit_at_once(_signal: libc::c_int) {
+    const MSG: &[u8] = b"chassisd: second signal: exiting at once\n";
+    #[allow(unsafe_code)]
+    // SAFETY: write(2) and _exit(2) are async-signal-safe; MSG is a static buffer.
+    unsafe {
+        let _ = libc::write(2, MSG.as_ptr().cast(), MSG.len());
+        libc::_exit(SECOND_SIGNAL_EXIT);
+    }
+}
+
+/// Replaces the SIGTERM and SIGINT handlers by one that exits at once.
+fn exit_on_next_signal() {
+    use nix::sys::signal::{SaFlags, SigAction, SigHandler, SigSet, Signal, sigaction};
+    let action = SigAction::new(
+        SigHandler::Handler(exit_at_once),
+        SaFlags::empty(),
+        SigSet::empty(),
+    );
+    for sig in [Signal::SIGTERM, Signal::SIGINT] {
+        #[allow(unsafe_code)]
+        // SAFETY: the handler only calls async-signal-safe functions (see `exit_at_once`).
+        if let Err(e) = unsafe { sigaction(sig, &action) } {
+            tracing::warn!("cannot install the second-signal handler for {sig}: {e}");
         }
     }
 }

@@ -912,3 +912,106 @@ fn bad_configurations_exit_78_with_one_line_and_send_nothing() {
         report.join("\n")
     );
 }
+
+/// A second SIGTERM ends the process at once, even while the shutdown sequence is held up.
+///
+/// The hold-up is real: the tick recording goes to a FIFO whose reader never reads, so once
+/// the pipe is full the recorder thread blocks in `write`, and after the first SIGTERM (safe
+/// set sent, loop ended) the daemon waits for it forever. The second SIGTERM must still end
+/// it, with status 130.
+#[test]
+fn second_signal_exits_at_once_while_the_shutdown_is_held_up() {
+    use std::os::unix::fs::OpenOptionsExt;
+    use std::os::unix::io::AsRawFd;
+
+    let _one_at_a_time = heavy();
+    let bus = Vcan::new("daemon-second-signal");
+    let capture = Capture::start(&bus, "raw.log");
+    let socket = status_socket(&bus);
+    let config = write_config(&bus, "chassisd.toml", &socket, "");
+    let fifo = local_dir(&bus).join("ticks.fifo");
+    let _ = std::fs::remove_file(&fifo);
+    let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(made.success(), "mkfifo");
+    // The reader end, opened first (non-blocking) and never read; the smallest pipe buffer.
+    let reader = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(&fifo)
+        .unwrap();
+    #[allow(unsafe_code)]
+    // SAFETY: fcntl on a file descriptor we own; F_SETPIPE_SZ takes an int.
+    let _ = unsafe { libc::fcntl(reader.as_raw_fd(), libc::F_SETPIPE_SZ, 4096) };
+    let text = std::fs::read_to_string(&config).unwrap();
+    let csv = format!("record_file = \"{}/ticks.csv\"", local_dir(&bus).display());
+    assert!(text.contains(&csv));
+    let text = text.replace(&csv, &format!("record_file = \"{}\"", fifo.display()));
+    std::fs::write(&config, text).unwrap();
+
+    let log = bus.dir.join("chassisd.log");
+    let mut daemon = start_daemon(&bus, &config, &log);
+    let heartbeats = || {
+        frames(&capture.text())
+            .into_iter()
+            .filter(|f| is(f, &messages::CHASSISD_STATUS))
+            .collect::<Vec<_>>()
+    };
+    wait_for("chassisd heartbeats", Duration::from_secs(30), || {
+        heartbeats().len() > 50
+    });
+    // About 2 s of tick records (more than the 4 KiB pipe and the writer's buffer).
+    std::thread::sleep(Duration::from_secs(2));
+
+    let kill = |child: &Child| {
+        let ok = Command::new("kill")
+            .args(["-TERM", &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(ok.success());
+    };
+    kill(&daemon);
+    // The shutdown sequence ran (SafeStop heartbeat, then the loop stopped) ...
+    wait_for("the SafeStop heartbeat", Duration::from_secs(20), || {
+        heartbeats()
+            .last()
+            .is_some_and(|f| hb(f).mode == Mode::SafeStop)
+    });
+    let n = heartbeats().len();
+    std::thread::sleep(Duration::from_millis(1500));
+    assert_eq!(heartbeats().len(), n, "the loop should have ended");
+    // ... but the process is held up by its recorder.
+    let log_text = || std::fs::read_to_string(&log).unwrap_or_default();
+    assert!(
+        daemon.try_wait().unwrap().is_none(),
+        "chassisd was expected to be held up by the blocked recording; log:\n{}",
+        log_text()
+    );
+
+    let sent = Instant::now();
+    kill(&daemon);
+    let status = loop {
+        if let Some(s) = daemon.try_wait().unwrap() {
+            break s;
+        }
+        if sent.elapsed() > Duration::from_secs(10) {
+            let _ = daemon.kill();
+            panic!(
+                "a second SIGTERM did not end chassisd; log:\n{}",
+                log_text()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let took = sent.elapsed();
+    drop(reader);
+    let all = capture.stop();
+    eprintln!("second SIGTERM: exit {status} after {took:?}");
+    assert_eq!(status.code(), Some(130), "log:\n{}", log_text());
+    assert!(
+        took < Duration::from_secs(if in_vm() { 3 } else { 1 }),
+        "{took:?}"
+    );
+    assert!(log_text().contains("second signal: exiting at once"));
+    // The first signal's safe set went out before.
+    check_shutdown_safe_set(&all);
+}
