@@ -2,6 +2,7 @@
 //! Run through `scripts/vcan/run` (`scripts/test` does); see `chassis_tests::Vcan`.
 
 mod daemon;
+mod demo;
 mod faults;
 mod latency;
 mod lockstep;
