@@ -3,7 +3,9 @@
 //! * [`slip`]: braking slip `S = 1 − ω·Rw/Ux` (seed 000's wheel model), guarded at low speed;
 //! * [`AbsPid`]: PID slip control to the target slip 0.2 (seed 000: `Es = 0.2 − S`,
 //!   `u = Kp·e + Ki·∫e + Kd·ė`), one loop per wheel, the pressure command never above the
-//!   driver's demand, optionally shaped by the IT2 fuzzy braking track (seed 000 Table 2b);
+//!   driver's demand, optionally shaped by the IT2 fuzzy braking track (seed 000 Table 2b),
+//!   optionally with the slip loop closed on the wheel-speed error (gain scheduling on
+//!   speed) and the slip target scheduled on the identified surface ([`SlipSchedule`]);
 //! * [`RuleAbs`]: a rule-based (phase/threshold) baseline in the style of the classic Bosch
 //!   cycle — pressure build, hold, release on slip and wheel-deceleration thresholds;
 //! * [`Levelling`]: air-spring ride-height levelling with a hysteresis deadband → valve
@@ -86,6 +88,17 @@ pub enum AbsConfigError {
     /// The slip PID.
     #[error("abs.pid: {0}")]
     Pid(PidConfigError),
+    /// `slip_schedule.decel_mps2` / `slip_schedule.slip`.
+    #[error(
+        "abs.slip_schedule: decel_mps2 must be finite and strictly increasing, slip finite and within [slip_target_min, slip_target_max]"
+    )]
+    SlipSchedule,
+    /// `slip_schedule.decel_filter_s`.
+    #[error("abs.slip_schedule.decel_filter_s: must be finite and > 0 s")]
+    DecelFilter,
+    /// `slip_schedule.rear_slip_scale`.
+    #[error("abs.slip_schedule.rear_slip_scale: must be in (0, 2]")]
+    RearSlipScale,
     /// `decel_threshold_mps2`.
     #[error("abs.decel_threshold_mps2: must be finite and > 0 m/s^2")]
     DecelThreshold,
@@ -138,6 +151,68 @@ fn default_slip_target() -> f64 {
     0.2
 }
 
+fn one() -> f64 {
+    1.0
+}
+
+/// What the slip PID regulates.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SlipError {
+    /// Seed 000's slip error `e = S* − S` (unit slip). The gain from brake pressure to slip
+    /// rate is `∝ 1/Ux` (`Ṡ ≈ Rw·(Tb − Fx·Rw)/(Jw·Ux)`), so a fixed-gain loop is sluggish at
+    /// speed and nervous near standstill.
+    #[default]
+    Slip,
+    /// The same error weighted by the reference speed, `e = (S* − S)·Ux` (m/s), which is the
+    /// wheel circumferential-speed error `ω·Rw − (1 − S*)·Ux`: gain scheduling on speed that
+    /// makes the loop gain independent of Ux (the wheel's torque balance has no Ux in it).
+    WheelSpeed,
+}
+
+/// Slip target scheduled on the identified surface.
+///
+/// Seed 000 fixes the target at 0.2 and notes that the braking effort peaks between 15 and
+/// 20 % skid (Figure 15); for its Magic Formula (eqs 29–33) with the Table 4 friction levels
+/// the peak moves from ≈ 5 % slip on snow to ≈ 25 % on dry asphalt. The surface is
+/// identified from the vehicle deceleration while the ABS regulates (the tires are then at
+/// their friction limit, so `|U̇x| ≈ μ·g`): until the first wheel regulates, the target is
+/// `slip_target`; afterwards it is the piecewise-linear interpolation of `slip` over
+/// `decel_mps2` (held constant outside), times `rear_slip_scale` on the rear axle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlipSchedule {
+    /// Vehicle deceleration breakpoints, m/s², strictly increasing.
+    pub decel_mps2: [f64; 4],
+    /// Slip target at each breakpoint.
+    pub slip: [f64; 4],
+    /// Time constant of the filtered differentiator on the reference speed, s.
+    pub decel_filter_s: f64,
+    /// Factor on the scheduled target for the rear wheels. Braking moves load to the front
+    /// axle, and the tire's peak slip falls with its load (for seed 000's Magic Formula about
+    /// as `Fz^0.65`), so the unloaded rear peaks at a lower slip.
+    #[serde(default = "one")]
+    pub rear_slip_scale: f64,
+}
+
+impl SlipSchedule {
+    /// The scheduled target at a deceleration (before the rear-axle factor).
+    #[must_use]
+    pub fn target(&self, decel_mps2: f64) -> f64 {
+        let (x, y) = (&self.decel_mps2, &self.slip);
+        if decel_mps2.is_nan() || decel_mps2 <= x[0] {
+            return y[0];
+        }
+        for k in 1..x.len() {
+            if decel_mps2 <= x[k] {
+                let f = (decel_mps2 - x[k - 1]) / (x[k] - x[k - 1]);
+                return y[k - 1] + f * (y[k] - y[k - 1]);
+            }
+        }
+        y[y.len() - 1]
+    }
+}
+
 /// PID slip-control configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -161,6 +236,12 @@ pub struct AbsPidConfig {
     /// Use the fuzzy braking track: `target = slip_target − track(S − slip_target, Ṡ)`.
     #[serde(default)]
     pub fuzzy: bool,
+    /// What the PID regulates (default: seed 000's slip error).
+    #[serde(default)]
+    pub error: SlipError,
+    /// Slip target scheduled on the identified surface (default: the fixed `slip_target`).
+    #[serde(default)]
+    pub slip_schedule: Option<SlipSchedule>,
     /// The slip PID: error `target − S` (unit slip), output the pressure command in kPa.
     /// Its output limits are intersected with `[0, driver demand]` each tick; use
     /// back-calculation anti-windup so a falling demand bleeds the integrator.
@@ -180,6 +261,10 @@ pub struct AbsPidOutput {
     pub slip_target: [f64; WHEELS],
     /// Fuzzy track (offset subtracted from the target) per wheel; 0 without fuzzy shaping.
     pub fuzzy_track: [f64; WHEELS],
+    /// Filtered vehicle deceleration from the reference speed, m/s² (0 without a schedule).
+    pub decel_mps2: f64,
+    /// True once the surface is identified (a wheel has regulated) and the schedule applies.
+    pub scheduled: bool,
     /// True where the slip loop is running (speed above the minimum and a demand present).
     pub active: [bool; WHEELS],
     /// PID terms per wheel (zero where inactive).
@@ -192,6 +277,8 @@ pub struct AbsPidState {
     pid: [PidState; WHEELS],
     slip_rate: [Differentiator; WHEELS],
     engaged: [bool; WHEELS],
+    speed_rate: Differentiator,
+    identified: bool,
 }
 
 /// PID slip control per wheel.
@@ -230,6 +317,22 @@ impl AbsPid {
         if !finite_nonneg(config.slip_rate_filter_s) {
             return Err(E::Filter);
         }
+        if let Some(sc) = &config.slip_schedule {
+            let increasing = sc.decel_mps2.windows(2).all(|p| p[0] < p[1])
+                && sc.decel_mps2.iter().all(|x| x.is_finite());
+            let in_range = sc.slip.iter().all(|y| {
+                y.is_finite() && *y >= config.slip_target_min && *y <= config.slip_target_max
+            });
+            if !(increasing && in_range) {
+                return Err(E::SlipSchedule);
+            }
+            if !finite_pos(sc.decel_filter_s) {
+                return Err(E::DecelFilter);
+            }
+            if !(sc.rear_slip_scale > 0.0 && sc.rear_slip_scale <= 2.0) {
+                return Err(E::RearSlipScale);
+            }
+        }
         let pid = Pid::new(config.pid).map_err(E::Pid)?;
         let fis = if config.fuzzy {
             Some(braking_fis.ok_or(E::FuzzyMissing)?)
@@ -258,6 +361,22 @@ impl Controller for AbsPid {
         let c = &self.config;
         let mut out = AbsPidOutput::default();
         let ux = input.reference_speed_mps;
+        // Surface identification: the filtered deceleration of the reference speed.
+        let scheduled_base = c.slip_schedule.as_ref().map(|sc| {
+            let rate =
+                state
+                    .speed_rate
+                    .update(if ux.is_nan() { 0.0 } else { ux }, dt, sc.decel_filter_s);
+            out.decel_mps2 = (-rate).max(0.0);
+            (sc.target(out.decel_mps2), sc.rear_slip_scale)
+        });
+        let schedule_now = state.identified;
+        out.scheduled = schedule_now && scheduled_base.is_some();
+        // Speed weighting of the error (the wheel-speed error), never below the minimum speed.
+        let weight = match c.error {
+            SlipError::Slip => 1.0,
+            SlipError::WheelSpeed => ux.max(c.min_speed_mps),
+        };
         for w in 0..WHEELS {
             let s = slip(
                 input.wheel_speed_radps[w],
@@ -273,14 +392,18 @@ impl Controller for AbsPid {
             };
             out.slip[w] = s;
             out.slip_rate[w] = s_rate;
+            let nominal = match scheduled_base {
+                Some((base, rear)) if schedule_now => base * if w >= 2 { rear } else { 1.0 },
+                _ => c.slip_target,
+            };
             let track = self.fis.as_ref().map_or(0.0, |f| {
                 f.evaluate(&It2Input {
-                    value: s - c.slip_target,
+                    value: s - nominal,
                     rate: s_rate,
                 })
                 .track
             });
-            let target = (c.slip_target - track).clamp(c.slip_target_min, c.slip_target_max);
+            let target = (nominal - track).clamp(c.slip_target_min, c.slip_target_max);
             out.fuzzy_track[w] = track;
             out.slip_target[w] = target;
             // Below the minimum speed (or without NaN-free speed) the ABS is off.
@@ -294,8 +417,8 @@ impl Controller for AbsPid {
                 continue;
             }
             let pin = PidInput {
-                setpoint: target,
-                measurement: s,
+                setpoint: target * weight,
+                measurement: s * weight,
             };
             if !state.engaged[w] {
                 // Take over from the driver without a jump.
@@ -308,6 +431,11 @@ impl Controller for AbsPid {
             out.pressure_kpa[w] = po.output;
             out.active[w] = true;
             out.pid[w] = po;
+            // The wheel regulates (its command is below the driver's demand because its slip
+            // reached the target): the tires are at the friction limit from now on.
+            if po.unsaturated < demand && s >= c.slip_target_min {
+                state.identified = true;
+            }
         }
         out
     }

@@ -6,7 +6,7 @@ use approx::assert_abs_diff_eq;
 use controllers::Controller;
 use controllers::abs::{
     AbsConfigError, AbsInput, AbsPhase, AbsPid, AbsPidConfig, Levelling, LevellingConfig,
-    LevellingInput, RuleAbs, RuleAbsConfig, slip,
+    LevellingInput, RuleAbs, RuleAbsConfig, SlipError, slip,
 };
 use controllers::fuzzy::{FuzzySupervisor, FuzzySupervisorConfig};
 use proptest::prelude::*;
@@ -38,11 +38,23 @@ fn abs_input(slips: [f64; 4], ux: f64, demand: f64) -> AbsInput {
     }
 }
 
+/// The seed's plain form of the tuned configuration: slip error, fixed target 0.2, gains in
+/// kPa per unit slip.
+fn seed_form() -> AbsPidConfig {
+    let mut cfg: AbsPidConfig = common::abs_pid_config();
+    cfg.error = SlipError::Slip;
+    cfg.slip_schedule = None;
+    cfg.slip_target_min = 0.1;
+    cfg.slip_target_max = 0.3;
+    cfg.pid.kp = 20000.0;
+    cfg.pid.ki = 200000.0;
+    cfg
+}
+
 #[test]
 fn pid_slip_control_hand_case() {
-    let cfg: AbsPidConfig = common::abs_pid_config();
+    let cfg = seed_form();
     assert_eq!(cfg.slip_target, 0.2);
-    assert_eq!((cfg.pid.kp, cfg.pid.ki), (20000.0, 200000.0));
     let abs = AbsPid::new(cfg, None).unwrap();
     let mut s = abs.new_state();
     let dt = 0.002;
@@ -105,7 +117,7 @@ fn pid_slip_control_releases_more_with_the_fuzzy_track() {
         "fuzzy_supervisor_seed000.toml",
     ))
     .unwrap();
-    let mut cfg: AbsPidConfig = common::abs_pid_config();
+    let mut cfg = seed_form();
     let plain = AbsPid::new(cfg, None).unwrap();
     cfg.fuzzy = true;
     assert_eq!(AbsPid::new(cfg, None), Err(AbsConfigError::FuzzyMissing));
@@ -129,6 +141,85 @@ fn pid_slip_control_releases_more_with_the_fuzzy_track() {
     }
     assert!(last.1 < last.0, "shaped {} vs plain {}", last.1, last.0);
     assert!(last.2 < 0.2);
+}
+
+#[test]
+fn wheel_speed_error_scales_the_loop_with_speed() {
+    // Same slip error at two speeds: with `error = "wheel_speed"` the proportional term is
+    // Kp·(S* − S)·Ux, i.e. Kp times the wheel-speed error ω·Rw − (1 − S*)·Ux.
+    let mut cfg = seed_form();
+    cfg.error = SlipError::WheelSpeed;
+    cfg.pid.kp = 6000.0;
+    let abs = AbsPid::new(cfg, None).unwrap();
+    for ux in [20.0, 5.0] {
+        let mut s = abs.new_state();
+        let inp = abs_input([0.3; 4], ux, 8000.0);
+        let o = abs.step(&mut s, &inp, 0.002);
+        let wheel_speed_error = inp.wheel_speed_radps[0] * 0.3 - (1.0 - 0.2) * ux;
+        assert_abs_diff_eq!(o.pid[0].p, 6000.0 * wheel_speed_error, epsilon = 1e-6);
+        assert_abs_diff_eq!(o.pid[0].p, 6000.0 * (0.2 - 0.3) * ux, epsilon = 1e-6);
+    }
+    // Below the minimum speed the weight is held at it (the ABS is off there anyway).
+    let mut s = abs.new_state();
+    let o = abs.step(&mut s, &abs_input([0.3; 4], 1.0, 8000.0), 0.002);
+    assert_eq!(o.pressure_kpa, [8000.0; 4]);
+}
+
+#[test]
+fn slip_target_follows_the_identified_surface() {
+    let cfg: AbsPidConfig = common::abs_pid_config();
+    let sc = cfg
+        .slip_schedule
+        .expect("the seed 000 config schedules the target");
+    // Interpolation, held outside the breakpoints.
+    assert_eq!(sc.target(0.0), sc.slip[0]);
+    assert_eq!(sc.target(100.0), sc.slip[3]);
+    let mid = 0.5 * (sc.decel_mps2[1] + sc.decel_mps2[2]);
+    assert_abs_diff_eq!(
+        sc.target(mid),
+        0.5 * (sc.slip[1] + sc.slip[2]),
+        epsilon = 1e-12
+    );
+    let abs = AbsPid::new(cfg, None).unwrap();
+    let mut s = abs.new_state();
+    let dt = 0.002;
+    // Slips below target, demand ramping: no wheel regulates, the target is the seed's 0.2.
+    let mut ux = 20.0;
+    for _ in 0..20 {
+        let o = abs.step(&mut s, &abs_input([0.05; 4], ux, 6000.0), dt);
+        assert!(!o.scheduled);
+        assert_eq!(o.slip_target, [0.2; 4]);
+        assert_eq!(o.pressure_kpa, [6000.0; 4]);
+        ux -= 2.0 * dt;
+    }
+    // Slip beyond the target: the wheels regulate (command below the demand); the car
+    // decelerates at 2 m/s² (a snow-like surface), so the target moves to the schedule's
+    // value there, scaled on the rear axle.
+    let mut last = None;
+    for _ in 0..200 {
+        let o = abs.step(&mut s, &abs_input([0.3; 4], ux, 6000.0), dt);
+        ux -= 2.0 * dt;
+        last = Some(o);
+    }
+    let o = last.unwrap();
+    assert!(o.scheduled);
+    assert_abs_diff_eq!(o.decel_mps2, 2.0, epsilon = 0.05);
+    let front = sc.target(o.decel_mps2);
+    assert_abs_diff_eq!(o.slip_target[0], front, epsilon = 1e-12);
+    assert_abs_diff_eq!(
+        o.slip_target[3],
+        front * sc.rear_slip_scale,
+        epsilon = 1e-12
+    );
+    assert!(o.pressure_kpa.iter().all(|p| *p < 6000.0));
+    // A schedule outside the target clamps is rejected, naming the key.
+    let mut bad: AbsPidConfig = common::abs_pid_config();
+    if let Some(sc) = bad.slip_schedule.as_mut() {
+        sc.slip[3] = 0.5;
+    }
+    let e = AbsPid::new(bad, None).unwrap_err();
+    assert_eq!(e, AbsConfigError::SlipSchedule);
+    assert!(e.to_string().starts_with("abs.slip_schedule"));
 }
 
 fn rule_cfg() -> RuleAbsConfig {
@@ -285,7 +376,7 @@ fn configs_load_and_validation_names_the_parameter() {
     let e = RuleAbs::new(c).unwrap_err();
     assert_eq!(e, AbsConfigError::SlowBuildRate);
     assert!(e.to_string().starts_with("abs.slow_build_rate_kpa_per_s"));
-    let mut p: AbsPidConfig = common::abs_pid_config();
+    let mut p = seed_form();
     p.slip_target_max = 0.15;
     assert_eq!(AbsPid::new(p, None), Err(AbsConfigError::SlipTargetRange));
     let mut p: AbsPidConfig = common::abs_pid_config();

@@ -1,7 +1,13 @@
-//! ABS closed loop on the four surfaces of seed 000 Table 4 (measured; asserts below).
+//! ABS closed loop on the four surfaces of seed 000 Table 4 (measured; asserts below): the PID
+//! slip ABS of `configs/controllers/abs_pid_seed000.toml` must stop within
+//! 1.10 × v0²/(2·μp·g) with no wheel locked for more than 100 ms above 2 m/s; the rule-based
+//! baseline must beat locked wheels. No stop may beat the physics: the floor with rolling
+//! resistance and drag is integrated here independently of the report's closed form.
 
 use std::path::Path;
 
+use plant::models::{AirBrakingCar, SpringKind};
+use plant::params::VehicleParams;
 use plant::scenario::{ControlLaw, Passive, Scenario, run};
 use report::laws::{AbsPidLaw, RuleAbsLaw};
 
@@ -9,9 +15,40 @@ fn root() -> &'static Path {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
 }
 
+/// Shortest stop at the surface's peak μ plus rolling resistance and drag (seed 000 eqs
+/// 36–41), by integrating `v̇ = −((μ + fr(v))·g + ½ρCdAf·v²/m)` in distance with RK4.
+fn resisted_floor_m(sc: &Scenario) -> f64 {
+    let VehicleParams::FullAirBraking(p) = &sc.vehicle else {
+        panic!("a braking car")
+    };
+    let car = AirBrakingCar::new(p, SpringKind::Air).unwrap();
+    let mu = sc.peak_mu().unwrap();
+    let r = &p.resistance;
+    let g = p.gravity_mps2;
+    let m = car.total_mass_kg();
+    let k = 0.5 * r.air_density_kg_per_m3 * r.drag_coefficient * car.frontal_area_m2() / m;
+    let decel = |v: f64| {
+        let kmh = v * 3.6;
+        (mu + r.rolling_base + r.rolling_per_kmh2 * kmh * kmh) * g + k * v * v
+    };
+    // dx/dv = v / decel(v), from v0 down to 0.
+    let v0 = sc.file.braking.unwrap().initial_speed_mps;
+    let n = 20_000;
+    let h = v0 / f64::from(n);
+    let f = |v: f64| v / decel(v);
+    let mut x = 0.0;
+    for i in 0..n {
+        let v = f64::from(i) * h;
+        x += h / 6.0 * (f(v) + 4.0 * f(v + 0.5 * h) + f(v + h));
+    }
+    x
+}
+
 #[test]
 fn abs_stops_on_every_surface() {
-    println!("surface       passive         ABS PID               ABS rule-based        floor");
+    println!(
+        "surface       passive    ABS PID                        ABS rule-based                 v²/(2μg)  with drag"
+    );
     for s in ["dry_asphalt", "wet_asphalt", "wet_earth", "snow"] {
         let sc = Scenario::load(root().join(format!("configs/scenarios/seed000_braking_{s}.toml")))
             .unwrap();
@@ -32,9 +69,10 @@ fn abs_stops_on_every_surface() {
             .unwrap(),
         );
         let r = run(&sc, rule.as_mut()).unwrap().metrics.braking.unwrap();
+        let floor = resisted_floor_m(&sc);
         let lock = |l: &[f64]| l.iter().copied().fold(0.0, f64::max);
         println!(
-            "{s:<13} {:6.1} m        {:6.1} m ({:.2}×, lock {:.2} s)  {:6.1} m ({:.2}×, lock {:.2} s)  {:6.1} m",
+            "{s:<13} {:6.1} m   {:6.1} m ({:.3}×, lock {:.2} s)   {:6.1} m ({:.3}×, lock {:.2} s)   {:6.1} m  {:6.1} m",
             p.stopping_distance_m,
             a.stopping_distance_m,
             a.stopping_distance_m / a.distance_floor_m,
@@ -42,18 +80,28 @@ fn abs_stops_on_every_surface() {
             r.stopping_distance_m,
             r.stopping_distance_m / r.distance_floor_m,
             lock(&r.lock_time_s),
-            a.distance_floor_m
+            a.distance_floor_m,
+            floor
         );
-        for (name, m) in [("PID", &a), ("rule-based", &r)] {
+        assert!(floor < a.distance_floor_m && floor > 0.9 * a.distance_floor_m);
+        for (name, m) in [("passive", &p), ("PID", &a), ("rule-based", &r)] {
             assert!(
-                m.stopping_distance_m >= m.distance_floor_m,
-                "{s} {name}: below the physical floor"
+                m.stopping_distance_m >= floor,
+                "{s} {name}: {} m is below the physical floor {floor} m",
+                m.stopping_distance_m
             );
+        }
+        for (name, m) in [("PID", &a), ("rule-based", &r)] {
             assert!(
                 m.stopping_distance_m < p.stopping_distance_m,
                 "{s} {name}: no better than locking the wheels"
             );
         }
+        assert!(
+            a.stopping_distance_m <= 1.10 * a.distance_floor_m,
+            "{s}: PID ABS stops in {:.3}× v²/(2μg)",
+            a.stopping_distance_m / a.distance_floor_m
+        );
         assert!(
             lock(&a.lock_time_s) <= 0.1,
             "{s}: PID ABS locked a wheel for {:.2} s",
