@@ -94,6 +94,8 @@ struct RawRealtime {
     #[serde(default = "yes")]
     lock_memory: bool,
     #[serde(default = "yes")]
+    cpu_dma_latency: bool,
+    #[serde(default = "yes")]
     enabled: bool,
 }
 
@@ -103,6 +105,7 @@ impl Default for RawRealtime {
             priority: default_priority(),
             cpu: None,
             lock_memory: true,
+            cpu_dma_latency: true,
             enabled: true,
         }
     }
@@ -505,6 +508,8 @@ pub struct RealtimeConfig {
     pub cpu: Option<usize>,
     /// `mlockall(MCL_CURRENT | MCL_FUTURE)`.
     pub lock_memory: bool,
+    /// Hold `/dev/cpu_dma_latency` at 0 µs (no deep CPU idle states) while running.
+    pub cpu_dma_latency: bool,
 }
 
 /// The loop.
@@ -1067,6 +1072,7 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
         priority: rt.priority as u8,
         cpu: rt.cpu,
         lock_memory: rt.lock_memory,
+        cpu_dma_latency: rt.cpu_dma_latency,
     };
 
     // Bus load with this rate on this bitrate.
@@ -1738,10 +1744,15 @@ impl fmt::Display for Plan<'_> {
         if rt.enabled {
             writeln!(
                 f,
-                "real time: SCHED_FIFO priority {}{}{}",
+                "real time: SCHED_FIFO priority {}{}{}{}",
                 rt.priority,
                 rt.cpu.map_or(String::new(), |c| format!(", CPU {c}")),
-                if rt.lock_memory { ", mlockall" } else { "" }
+                if rt.lock_memory { ", mlockall" } else { "" },
+                if rt.cpu_dma_latency {
+                    ", cpu_dma_latency 0 us"
+                } else {
+                    ""
+                }
             )?;
         } else {
             writeln!(f, "real time: off (normal scheduling)")?;

@@ -217,6 +217,8 @@ pub struct RtReport {
     pub mlock: Option<Result<(), String>>,
     /// CPU pinning, or why not.
     pub affinity: Option<Result<usize, String>>,
+    /// `/dev/cpu_dma_latency` held at 0 µs, or why not.
+    pub dma_latency: Option<Result<(), String>>,
 }
 
 impl RtReport {
@@ -233,8 +235,49 @@ impl RtReport {
         if let Some(Err(e)) = &self.affinity {
             v.push(format!("CPU affinity: {e}"));
         }
+        if let Some(Err(e)) = &self.dma_latency {
+            v.push(format!("/dev/cpu_dma_latency: {e}"));
+        }
         v
     }
+}
+
+/// Holds `/dev/cpu_dma_latency` at 0 µs for the life of the process: the kernel's PM QoS
+/// then keeps the CPUs out of the deep idle states whose exit latency a timer wake-up would
+/// pay (cyclictest does the same while it measures). The request lasts while the file stays
+/// open, so the file is kept in a static.
+fn hold_cpu_dma_latency() -> Result<(), String> {
+    use std::io::Write as _;
+    static HELD: std::sync::OnceLock<std::fs::File> = std::sync::OnceLock::new();
+    if HELD.get().is_some() {
+        return Ok(());
+    }
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/cpu_dma_latency")
+        .map_err(|e| e.to_string())?;
+    f.write_all(&0i32.to_ne_bytes())
+        .map_err(|e| e.to_string())?;
+    let _ = HELD.set(f);
+    Ok(())
+}
+
+/// Pre-faults `STACK_PREFAULT` bytes of the calling thread's stack (below this frame), so
+/// the loop's deepest calls never take a page fault, even without `mlockall`.
+const STACK_PREFAULT: usize = 256 * 1024;
+
+#[inline(never)]
+fn prefault_stack() {
+    let mut stack = [0u8; STACK_PREFAULT];
+    // Volatile writes, one per page: the pages are really touched, not optimised away.
+    for i in (0..STACK_PREFAULT).step_by(4096) {
+        #[allow(unsafe_code)]
+        // SAFETY: `i` is in bounds of the local array; a volatile write to our own memory.
+        unsafe {
+            std::ptr::write_volatile(stack.as_mut_ptr().add(i), 1);
+        }
+    }
+    std::hint::black_box(&mut stack);
 }
 
 /// Applies the real-time settings to the calling thread.
@@ -250,10 +293,16 @@ pub fn apply_realtime(cfg: &RealtimeConfig) -> RtReport {
             mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE)
                 .map_err(|e| e.desc().to_string()),
         );
-        // Touch the stack the loop will use, so it is resident before the first tick.
-        let mut stack = [0u8; 64 * 1024];
-        std::hint::black_box(&mut stack);
     }
+    prefault_stack();
+    if cfg.cpu_dma_latency {
+        r.dma_latency = Some(hold_cpu_dma_latency());
+    }
+    // 1 ns timer slack: without SCHED_FIFO (refused) the default 50 µs slack would let the
+    // kernel defer each wake-up; SCHED_FIFO threads have no slack anyway.
+    #[allow(unsafe_code)]
+    // SAFETY: prctl(PR_SET_TIMERSLACK) takes an integer argument and touches no memory.
+    let _ = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) };
     if let Some(cpu) = cfg.cpu {
         use nix::sched::{CpuSet, sched_setaffinity};
         use nix::unistd::Pid;
