@@ -93,7 +93,7 @@ struct RawRealtime {
     cpu: Option<usize>,
     #[serde(default = "yes")]
     lock_memory: bool,
-    #[serde(default = "yes")]
+    #[serde(default)]
     cpu_dma_latency: bool,
     #[serde(default = "yes")]
     enabled: bool,
@@ -105,7 +105,7 @@ impl Default for RawRealtime {
             priority: default_priority(),
             cpu: None,
             lock_memory: true,
-            cpu_dma_latency: true,
+            cpu_dma_latency: false,
             enabled: true,
         }
     }

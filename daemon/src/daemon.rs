@@ -166,8 +166,8 @@ where
         }
     } else {
         tracing::warn!(
-            "real-time set-up NOT granted, the loop runs with normal scheduling and its timing \
-             will suffer: {} (run as root or give the service LimitRTPRIO/LimitMEMLOCK)",
+            "real-time set-up NOT fully granted, the loop runs anyway and its timing will \
+             suffer: {} (run as root or give the service LimitRTPRIO/LimitMEMLOCK)",
             problems.join("; ")
         );
     }
