@@ -1,6 +1,6 @@
 //! Zero heap allocations per tick in steady state: a counting global allocator around the
-//! whole tick path (drain, E2E, mailbox, estimator, skyhook, gate, encode, send, event and
-//! record rings, status snapshot), with an in-memory transport.
+//! whole tick path (drain, E2E, mailbox, estimator, skyhook or PID, gate, encode, send, event
+//! and record rings, status snapshot), with an in-memory transport.
 //!
 //! One test in this binary, so no other test thread allocates while it counts.
 
@@ -129,4 +129,28 @@ fn steady_state_ticks_do_not_allocate() {
     );
     eprintln!("20000 ticks in Active: {allocs} heap allocations");
     assert_eq!(allocs, 0, "heap allocations in steady state");
+
+    // The PID suspension law (state per corner inside the law).
+    let text = common::BASE.replace(
+        "law = \"skyhook\"\nskyhook_file = \"../controllers/skyhook_active.toml\"",
+        "law = \"pid\"\n[suspension.pid]\nkp = 3000.0\nki = 2000.0\nkd = 0.05\n\
+         derivative_filter_s = 0.004",
+    );
+    let pid = chassisd::Config::from_toml(&text, &common::source()).unwrap();
+    let mut engine = Engine::new(&pid).unwrap();
+    run(500, &mut engine);
+    assert_eq!(engine.mode(), Mode::Active);
+    assert_eq!(
+        engine.law(),
+        chassis_can::messages::SuspController::Pid,
+        "PID running"
+    );
+    let before = ALLOCS.load(Ordering::SeqCst);
+    COUNTED.with(|c| c.set(true));
+    run(20_000, &mut engine);
+    COUNTED.with(|c| c.set(false));
+    let allocs = ALLOCS.load(Ordering::SeqCst) - before;
+    assert!(engine.last_output().force_n.iter().any(|f| *f != 0.0));
+    eprintln!("20000 ticks in Active with the PID law: {allocs} heap allocations");
+    assert_eq!(allocs, 0, "heap allocations in steady state (PID)");
 }

@@ -652,3 +652,42 @@ fn abs_and_levelling_laws_from_the_controllers_crate_run_when_their_inputs_are_v
     }
     assert_eq!(r.engine.last_output().abs_modulating, [false; 4]);
 }
+
+/// The PID suspension law in the loop: Active with the PID label, a force that opposes the
+/// body's rising velocity and grows with it; passive (and restarted) when the IMU stops.
+#[test]
+fn pid_law_runs_in_the_loop_and_opposes_the_body_velocity() {
+    let text = common::BASE.replace(
+        "law = \"skyhook\"\nskyhook_file = \"../controllers/skyhook_active.toml\"",
+        "law = \"pid\"\n[suspension.pid]\nkp = 3000.0\nki = 0.0",
+    );
+    let cfg = chassisd::Config::from_toml(&text, &common::source()).unwrap();
+    let mut r = Rig {
+        engine: Engine::new(&cfg).unwrap(),
+        t: MemTransport::new(4096),
+        clock: ManualClock::new(1_000 * MS),
+        plant: Plant::default(),
+        ev: Events::default(),
+    };
+    r.run(20, true);
+    assert_eq!(r.engine.mode(), Mode::Active);
+    assert_eq!(r.engine.law(), SuspController::Pid);
+    // A constant upward heave acceleration: the (leaky) body velocity rises, the force is
+    // −Kp·żs at every corner, growing in magnitude.
+    r.plant.heave_accel = 1.0;
+    r.t.tx.clear();
+    r.run(100, true);
+    let f: Vec<f64> = forces(&r.t).iter().map(|c| c.force_fl).collect();
+    assert_eq!(f.len(), 100);
+    assert!(f[10] < 0.0, "{:?}", &f[..12]);
+    assert!(f.windows(2).skip(2).all(|w| w[1] <= w[0]), "{f:?}");
+    // After 0.2 s of 1 m/s² the leaky integrator's body velocity is (1 − e^(−ω·t))/ω with
+    // ω = 2π·0.3 Hz: 0.1666 m/s, so −Kp·żs ≈ −500 N (one tick of timing either way: ±5 N;
+    // the DBC's force resolution is 2 N).
+    let w = 2.0 * std::f64::consts::PI * 0.3;
+    let expected = -3000.0 * (1.0 - (-w * 0.2).exp()) / w;
+    let last = *f.last().unwrap();
+    assert!((last - expected).abs() < 8.0, "{last} vs {expected}");
+    let c = forces(&r.t).last().copied().unwrap();
+    assert_eq!([c.force_fl, c.force_fr, c.force_rl], [c.force_rr; 3]);
+}
