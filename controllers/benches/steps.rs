@@ -129,7 +129,8 @@ fn mpc(c: &mut Criterion) {
 }
 
 fn mpc_full_car(c: &mut Criterion) {
-    let (model, travel) = full_car_model(&common::seed001_full(), common::LOOP_PERIOD_S).unwrap();
+    let (model, travel) =
+        full_car_model(&common::seed001_full(), common::LOOP_PERIOD_S, &[]).unwrap();
     let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
     let mpc = Mpc::new(cfg, &model, Some(&travel)).unwrap();
     let mut s = mpc.new_state();

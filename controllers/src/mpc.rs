@@ -1139,11 +1139,25 @@ pub fn discretize_zoh(
     ))
 }
 
+/// A tracked output added to a suspension MPC's body accelerations (not in seed 002, whose
+/// acceleration alone has no term that brings the body back: with the Δu formulation's
+/// integral action on the acceleration the body keeps whatever velocity it has, drifts, and
+/// the wheel takes the road until the travel bound stops it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExtraOutput {
+    /// Suspension travel (per corner), setpoint 0.
+    Travel,
+    /// Body velocity (quarter car: `żs`; full car: heave, pitch and roll rates), setpoint 0 —
+    /// the skyhook's quantity.
+    BodyVelocity,
+}
+
 /// Seed 002's quarter-car plant for the MPC, sampled by zero-order hold at `dt`: state
 /// `xm = [zs − zu, żs, zu − zr, żu]` ([`QuarterCar::state_space_seed002`]), input the actuator
-/// force `Fc` (the road velocity is an unmeasured disturbance), tracked output the body
-/// acceleration `z̈s` with its direct feedthrough from `Fc`; the constrained quantity is the
-/// suspension travel `zs − zu`.
+/// force `Fc` (the road velocity is an unmeasured disturbance), tracked outputs the body
+/// acceleration `z̈s` with its direct feedthrough from `Fc`, then each of `extra` (one row
+/// each); the constrained quantity is the suspension travel `zs − zu`.
 ///
 /// # Errors
 /// [`MpcConfigError::SampleTime`] for a bad `dt`, [`MpcConfigError::Vehicle`] for the passive
@@ -1151,6 +1165,7 @@ pub fn discretize_zoh(
 pub fn quarter_car_model(
     car: &QuarterCar,
     dt: f64,
+    extra: &[ExtraOutput],
 ) -> Result<(LtiModel, LinearOutput), MpcConfigError> {
     if car.is_passive() {
         return Err(MpcConfigError::Vehicle);
@@ -1159,11 +1174,25 @@ pub fn quarter_car_model(
     let a = DMatrix::from_fn(4, 4, |i, j| ss.a[(i, j)]);
     let b = DMatrix::from_fn(4, 1, |i, _| ss.b[(i, 1)]);
     let (ad, bd) = discretize_zoh(&a, &b, dt).ok_or(MpcConfigError::SampleTime)?;
+    let ny = 1 + extra.len();
+    let mut c = DMatrix::zeros(ny, 4);
+    let mut d = DMatrix::zeros(ny, 1);
+    for j in 0..4 {
+        c[(0, j)] = ss.c[(0, j)];
+    }
+    d[(0, 0)] = ss.d[(0, 1)];
+    for (r, e) in extra.iter().enumerate() {
+        let col = match e {
+            ExtraOutput::Travel => 0,
+            ExtraOutput::BodyVelocity => 1,
+        };
+        c[(1 + r, col)] = 1.0;
+    }
     let model = LtiModel {
         a: ad,
         b: bd,
-        c: DMatrix::from_fn(1, 4, |_, j| ss.c[(0, j)]),
-        d: Some(DMatrix::from_element(1, 1, ss.d[(0, 1)])),
+        c,
+        d: Some(d),
     };
     let travel = LinearOutput {
         c: DMatrix::from_row_slice(1, 4, &[1.0, 0.0, 0.0, 0.0]),
@@ -1177,8 +1206,9 @@ pub fn quarter_car_model(
 /// piecewise damper replaced by the mean of its two rates), sampled by zero-order hold at
 /// `dt`. State: the 14-state layout of `plant::models::full`; inputs: the four corner forces
 /// (FL, FR, RL, RR; the road is an unmeasured disturbance); tracked outputs: heave, pitch and
-/// roll accelerations `[z̈g, θ̈, φ̈]` (with feedthrough from the forces); constrained
-/// quantities: the four suspension travels.
+/// roll accelerations `[z̈g, θ̈, φ̈]` (with feedthrough from the forces), then each of `extra`
+/// (travel: four rows, FL FR RL RR; body velocity: three rows, heave, pitch, roll rate);
+/// constrained quantities: the four suspension travels.
 ///
 /// # Errors
 /// [`MpcConfigError::SampleTime`] for a bad `dt`, [`MpcConfigError::Vehicle`] for invalid
@@ -1186,6 +1216,7 @@ pub fn quarter_car_model(
 pub fn full_car_model(
     params: &FullCarParams,
     dt: f64,
+    extra: &[ExtraOutput],
 ) -> Result<(LtiModel, LinearOutput), MpcConfigError> {
     let car = FullCar::new(params).map_err(|_| MpcConfigError::Vehicle)?;
     let ss = car.state_space();
@@ -1193,13 +1224,37 @@ pub fn full_car_model(
     let a = DMatrix::from_fn(n, n, |i, j| ss.a[(i, j)]);
     let b = DMatrix::from_fn(n, 4, |i, j| ss.b[(i, U_FORCE[j])]);
     let (ad, bd) = discretize_zoh(&a, &b, dt).ok_or(MpcConfigError::SampleTime)?;
+    // Rows: (C row, D row) pairs, from the state-space outputs or unit rows on states.
+    let mut c_rows: Vec<Vec<f64>> = Vec::new();
+    let mut d_rows: Vec<Vec<f64>> = Vec::new();
+    let push_ss = |row: usize, c_rows: &mut Vec<Vec<f64>>, d_rows: &mut Vec<Vec<f64>>| {
+        c_rows.push((0..n).map(|j| ss.c[(row, j)]).collect());
+        d_rows.push((0..4).map(|j| ss.d[(row, U_FORCE[j])]).collect());
+    };
+    for r in Y_ACCEL {
+        push_ss(r, &mut c_rows, &mut d_rows);
+    }
+    for e in extra {
+        match e {
+            ExtraOutput::Travel => {
+                for r in Y_DEFLECTION {
+                    push_ss(r, &mut c_rows, &mut d_rows);
+                }
+            }
+            ExtraOutput::BodyVelocity => {
+                for s in [fullcar::VZG, fullcar::VPITCH, fullcar::VROLL] {
+                    c_rows.push((0..n).map(|j| f64::from(u8::from(j == s))).collect());
+                    d_rows.push(vec![0.0; 4]);
+                }
+            }
+        }
+    }
+    let ny = c_rows.len();
     let model = LtiModel {
         a: ad,
         b: bd,
-        c: DMatrix::from_fn(3, n, |i, j| ss.c[(Y_ACCEL[i], j)]),
-        d: Some(DMatrix::from_fn(3, 4, |i, j| {
-            ss.d[(Y_ACCEL[i], U_FORCE[j])]
-        })),
+        c: DMatrix::from_fn(ny, n, |i, j| c_rows[i][j]),
+        d: Some(DMatrix::from_fn(ny, 4, |i, j| d_rows[i][j])),
     };
     let travel = LinearOutput {
         c: DMatrix::from_fn(4, n, |i, j| ss.c[(Y_DEFLECTION[i], j)]),

@@ -23,7 +23,9 @@ use std::path::{Path, PathBuf};
 use controllers::Controller;
 use controllers::bsmc::{Bsmc, BsmcConfig, BsmcInput, BsmcState};
 use controllers::lqr::{FullCarLqr, LqrConfig, QuarterCarLqr, full_car_state, quarter_car_state};
-use controllers::mpc::{Mpc, MpcConfig, MpcInput, MpcState, full_car_model, quarter_car_model};
+use controllers::mpc::{
+    ExtraOutput, Mpc, MpcConfig, MpcInput, MpcState, full_car_model, quarter_car_model,
+};
 use controllers::pid::{Pid, PidConfig, PidInput, PidState, ZieglerNicholsPidConfig};
 use controllers::skyhook::{CornerVelocities, Skyhook, SkyhookConfig};
 use controllers::tuning::{CriticalPoint, CriticalSearchConfig, TrialRecord, find_critical_gain};
@@ -511,6 +513,10 @@ impl ControlLaw for LqrAdapter {
 struct MpcAdapter {
     law: Box<Mpc>,
     state: Box<MpcState>,
+    /// The MPC runs every `every` loop ticks (its model is sampled at that period); the
+    /// force is held in between.
+    every: usize,
+    tick: usize,
     full: Option<FullBodyParams>,
     obs: Observer,
     applied: [f64; 4],
@@ -523,6 +529,14 @@ impl ControlLaw for MpcAdapter {
     }
     fn step(&mut self, _t: f64, frames: &SensorFrames, dt: f64) -> Commands {
         let o = self.obs.update(frames, &self.applied, dt);
+        let due = self.tick % self.every == 0;
+        self.tick += 1;
+        if !due {
+            return Commands {
+                force_n: self.applied,
+                ..Commands::default()
+            };
+        }
         let x: Vec<f64> = match &self.full {
             None => quarter_car_state(o).iter().copied().collect(),
             Some(body) => full_car_state(body, o).iter().copied().collect(),
@@ -656,25 +670,58 @@ pub fn build_law(
             }))
         }
         "mpc" => {
-            let (c, oc): (MpcConfig, _) = law_file(path)?;
+            // An optional top-level `sample_time_s` (a whole number of loop periods) sets the
+            // MPC's own period: Np steps of it are the prediction horizon.
+            let mut t = read_table(path)?;
+            let ts = match t.remove("sample_time_s") {
+                None => dt,
+                Some(toml::Value::Float(x)) if x.is_finite() && x >= dt => x,
+                Some(_) => {
+                    return Err(Error::Published {
+                        path: path.to_path_buf(),
+                        what: "sample_time_s must be a number >= the loop period".into(),
+                    });
+                }
+            };
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let every = ((ts / dt).round() as usize).max(1);
+            #[allow(clippy::cast_precision_loss)]
+            let dt = every as f64 * dt;
+            let oc = match t.remove("observer") {
+                Some(toml::Value::Table(o)) => typed(o, path)?,
+                _ => ObserverConfig::default(),
+            };
+            // Optional `extra_outputs`: tracked outputs added to the accelerations.
+            let extra: Vec<ExtraOutput> = match t.remove("extra_outputs") {
+                Some(v) => v.try_into().map_err(|source| Error::Parse {
+                    path: path.to_path_buf(),
+                    source,
+                })?,
+                None => Vec::new(),
+            };
+            let c: MpcConfig = typed(t, path)?;
             let obs = Observer::new(v, oc).ok_or_else(|| vehicle_err("no suspension model"))?;
-            let (model, travel, full, ny) = match v {
+            let (model, travel, full) = match v {
                 VehicleParams::FullNonlinear(p) => {
-                    let (m, t) = full_car_model(p, dt).map_err(|e| config_err(path, e))?;
-                    (m, t, Some(p.body), 3)
+                    let (m, t) = full_car_model(p, dt, &extra).map_err(|e| config_err(path, e))?;
+                    (m, t, Some(p.body))
                 }
                 _ => {
                     let car = design_quarter_car(v)
                         .ok_or_else(|| vehicle_err("MPC is designed for quarter and full cars"))?;
-                    let (m, t) = quarter_car_model(&car, dt).map_err(|e| config_err(path, e))?;
-                    (m, t, None, 1)
+                    let (m, t) =
+                        quarter_car_model(&car, dt, &extra).map_err(|e| config_err(path, e))?;
+                    (m, t, None)
                 }
             };
+            let ny = model.c.nrows();
             let law = Mpc::new(c, &model, Some(&travel)).map_err(|e| config_err(path, e))?;
             let state = Box::new(law.new_state());
             Ok(Box::new(MpcAdapter {
                 law: Box::new(law),
                 state,
+                every,
+                tick: 0,
                 full,
                 obs,
                 applied: [0.0; 4],

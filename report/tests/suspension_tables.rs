@@ -10,7 +10,7 @@ fn configs() -> Configs {
 }
 
 fn show(t: &SeedTable) {
-    println!("{t:#?}");
+    println!("{t:?}");
 }
 
 /// The shape every renderer relies on: one cell per column in both figure sets.
@@ -147,5 +147,13 @@ fn seed004_step_response() {
     assert!(num(&t.rows[0].ours[0]) > 20.0);
     if !t.ranking_reproduced {
         assert!(t.notes.iter().any(|n| n.contains("not fully reproduced")));
+    }
+}
+
+#[test]
+#[ignore = "prints every table; run with --ignored --nocapture"]
+fn print_tables() {
+    for t in tables::all(&configs()).unwrap() {
+        show(&t);
     }
 }

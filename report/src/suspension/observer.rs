@@ -17,7 +17,8 @@
 //!   corner's own spring and damper laws and `u` the force commanded last tick; tire
 //!   deflection `zu − zr ≈ −ΔFt/kt` (the tire damping's share is neglected).
 //!
-//! Every estimate holds its last value between frames and restarts from zero while a message
+//! The tire load is evaluated when a HUB_ACCEL frame arrives (5 ms cycle) and held until the
+//! next. Every estimate holds its last value between frames and restarts from zero while a message
 //! has not arrived yet. The estimated `Outputs` carries the dynamic tire load in
 //! `tire_force_n` with `static_tire_force_n = 0` (only their difference is used).
 
@@ -218,29 +219,32 @@ impl Observer {
             o.body_corner_velocity_mps[i] =
                 o.heave_rate_mps + self.pa[i] * o.pitch_rate_radps + self.ra[i] * o.roll_rate_radps;
         }
-        let hub = match frames.latest[HUB] {
-            Some(AnyMessage::HubAccel(m)) => [
+        // The tire load is computed when a HUB_ACCEL frame arrives (every 5 ms), from that
+        // frame and this tick's deflection, rate and force, and held until the next one: a
+        // held wheel acceleration mixed with fresh spring forces would be a different instant.
+        if let (true, Some(AnyMessage::HubAccel(m))) = (frames.fresh[HUB], frames.latest[HUB]) {
+            let hub = [
                 m.hub_accel_fl,
                 m.hub_accel_fr,
                 m.hub_accel_rl,
                 m.hub_accel_rr,
-            ],
-            _ => [0.0; 4],
-        };
-        o.hub_accel_mps2 = hub;
-        for (i, c) in self.corners.iter().enumerate() {
-            let u = if self.axle_sums {
-                let j = if i < 2 { 0 } else { 2 };
-                applied_n[j] + applied_n[j + 1]
-            } else {
-                applied_n[i]
-            };
-            let load = c.unsprung_kg * hub[i] - c.law.force(o.deflection_m[i], self.d_rate[i]) + u;
-            o.tire_force_n[i] = load;
-            o.static_tire_force_n[i] = 0.0;
-            o.tire_deflection_m[i] = -load / c.tire_n_per_m;
-            o.actuator_force_n[i] = applied_n[i];
+            ];
+            o.hub_accel_mps2 = hub;
+            for (i, c) in self.corners.iter().enumerate() {
+                let u = if self.axle_sums {
+                    let j = if i < 2 { 0 } else { 2 };
+                    applied_n[j] + applied_n[j + 1]
+                } else {
+                    applied_n[i]
+                };
+                let load =
+                    c.unsprung_kg * hub[i] - c.law.force(o.deflection_m[i], self.d_rate[i]) + u;
+                o.tire_force_n[i] = load;
+                o.static_tire_force_n[i] = 0.0;
+                o.tire_deflection_m[i] = -load / c.tire_n_per_m;
+            }
         }
+        o.actuator_force_n = *applied_n;
         &self.out
     }
 

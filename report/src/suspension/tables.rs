@@ -273,7 +273,7 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
         for law in ["passive", "pid", "mpc"] {
             let cfg = match law {
                 "pid" => Some("pid_seed002_loop.toml"),
-                "mpc" => Some("mpc_seed002_quarter_car.toml"),
+                "mpc" => Some("mpc_seed002_table1.toml"),
                 _ => None,
             };
             let r = run_law(c, &s, law, cfg)?;
