@@ -109,6 +109,7 @@ pub struct Engine {
     tx_since_bus_off: bool,
     error_passive: bool,
     sync_lost: bool,
+    engaged_since_ns: Option<u64>,
     sync_step: u32,
     sync_seen: bool,
     internal: bool,
@@ -187,6 +188,7 @@ impl Engine {
             tx_since_bus_off: false,
             error_passive: false,
             sync_lost: false,
+            engaged_since_ns: None,
             sync_step: 0,
             sync_seen: false,
             internal: false,
@@ -652,8 +654,14 @@ impl Engine {
         cond.internal = self.internal;
         cond.shutdown = self.shutdown;
         self.internal = false;
+        // The actuator ECU's status reflects its previous poll: a fallback it reports is ours
+        // to latch only once its status can reflect our Active/Degraded heartbeat (received
+        // more than two periods after we engaged), not the Standby or SafeStop before it.
         if self.input.actuator.valid
             && matches!(self.mode(), Mode::Active | Mode::Degraded)
+            && self
+                .engaged_since_ns
+                .is_some_and(|t| self.input.actuator.rx_ns > t + 2 * self.period_ns)
             && matches!(
                 self.input.actuator.value.fallback_state,
                 FallbackState::PassiveHeartbeatLost | FallbackState::PassiveInvalidCommand
@@ -666,6 +674,11 @@ impl Engine {
             sink.event(Event::Mode { from, to, reason });
         }
         let mode = self.mode();
+        if matches!(mode, Mode::Active | Mode::Degraded) {
+            self.engaged_since_ns.get_or_insert(plant_now);
+        } else {
+            self.engaged_since_ns = None;
+        }
 
         // Estimator runs every tick on what is valid, so it is warm when the mode allows use.
         let imu = self.input.imu.valid.then_some((

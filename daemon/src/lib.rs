@@ -70,6 +70,9 @@ pub enum Error {
         /// Cause.
         source: std::io::Error,
     },
+    /// The in-process run cannot simulate the scenario ([`inproc`]).
+    #[error("scenario: {0}")]
+    Scenario(#[from] plant::scenario::ScenarioError),
     /// A bug.
     #[error("internal error: {0}")]
     Internal(&'static str),

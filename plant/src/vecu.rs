@@ -123,6 +123,18 @@ impl ActuatorEcu {
         Some(verdict)
     }
 
+    /// Reception time of the last accepted heartbeat (the ECU's clock), ns.
+    #[must_use]
+    pub fn last_heartbeat_ns(&self) -> Option<u64> {
+        self.rx[HEARTBEAT].last_good_ns()
+    }
+
+    /// Reception time of the last accepted ACTUATOR_FORCE_CMD (the ECU's clock), ns.
+    #[must_use]
+    pub fn last_force_ns(&self) -> Option<u64> {
+        self.rx[FORCE].last_good_ns()
+    }
+
     /// SyncEcho of the last accepted heartbeat.
     #[must_use]
     pub fn sync_echo(&self) -> Option<u16> {
@@ -309,23 +321,29 @@ impl FaultInjector {
                     send_at = now_ns + d;
                 }
                 BusFaultKind::CorruptCrc => {
-                    if let Some(e2e) =
-                        chassis_can::messages::by_id(u32::from(id)).and_then(|d| d.e2e)
+                    // A transmission error: one bit of the first application signal flipped
+                    // (its middle bit, so the value stays decodable but is clearly wrong),
+                    // the CRC left as sent. Only the CRC check can catch this one.
+                    if let Some(def) = chassis_can::messages::by_id(u32::from(id))
+                        && let Some(sig) = def.signals.iter().find(|s| !def.is_e2e_signal(s))
                     {
-                        let b = e2e.crc_byte();
-                        payload.data[b] ^= 0x5A;
+                        let raw = sig.raw_bits(&payload.data);
+                        sig.set_raw_bits(&mut payload.data, raw ^ (1u64 << (sig.size / 2)));
                     }
                 }
                 BusFaultKind::CorruptCounter => {
                     if let Some(e2e) =
                         chassis_can::messages::by_id(u32::from(id)).and_then(|d| d.e2e)
                     {
-                        // A jump of 5 with a CRC that matches it: only the counter check can
-                        // catch this one.
+                        // A sender whose counter is wrong on every frame: the n-th affected
+                        // frame carries counter + 5·n (a jump of 5, then of 6 from one frame
+                        // to the next), with a CRC that matches it: only the counter check
+                        // can catch these.
                         let c = e2e.counter.raw_bits(&payload.data);
+                        let n = self.affected[i];
                         e2e.counter.set_raw_bits(
                             &mut payload.data,
-                            (c + 5) % u64::from(e2e.counter_modulus()),
+                            (c + 5 * n) % u64::from(e2e.counter_modulus()),
                         );
                         let crc = chassis_can::e2e::compute_crc(&e2e, payload.as_slice());
                         e2e.crc.set_raw_bits(&mut payload.data, u64::from(crc));
@@ -359,6 +377,263 @@ impl FaultInjector {
             out.push(*f);
             self.delayed.pop_front();
         }
+    }
+}
+
+/// One row of the actuator ECU's per-step log.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EcuRow {
+    /// The ECU's fallback state after this step's poll.
+    pub state: FallbackState,
+    /// Heartbeat valid and Active/Degraded.
+    pub heartbeat_ok: bool,
+    /// Force command accepted.
+    pub accepted_force: bool,
+    /// The ECU's clock at the poll, s (plant time in lockstep, the monotonic clock in real time).
+    pub clock_s: f64,
+    /// The ECU's clock when the last valid heartbeat arrived, s (NaN: none yet).
+    pub last_heartbeat_s: f64,
+    /// Age of the latest valid ACTUATOR_FORCE_CMD at the poll, s (NaN: none yet).
+    pub command_age_s: f64,
+    /// Force the FL actuator follows, N.
+    pub force_fl_n: f64,
+}
+
+/// Columns [`VirtualEcu::truth_csv`] appends to the plant's truth log.
+pub const ECU_LOG_COLUMNS: [&str; 6] = [
+    "ecu_state",
+    "ecu_heartbeat_ok",
+    "ecu_accepted_force",
+    "ecu_clock_s",
+    "ecu_last_heartbeat_s",
+    "ecu_command_age_s",
+];
+
+/// Freshness of the daemon's force commands, judged per plant step.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct CommandFreshness {
+    /// Steps judged: from the first valid ACTUATOR_FORCE_CMD on.
+    pub steps: u64,
+    /// Steps whose latest valid force command was older than one loop period (missing or late).
+    pub late: u64,
+    /// `late / steps`.
+    pub late_fraction: f64,
+    /// Median command age at the poll, s.
+    pub age_p50_s: f64,
+    /// 99th percentile, s.
+    pub age_p99_s: f64,
+    /// Largest, s.
+    pub age_max_s: f64,
+}
+
+/// What the virtual ECU does on the bus each plant step, shared by the `vecu` program and the
+/// in-process harnesses so both take the same frame path: publish step k's sensor frames (E2E
+/// protected, at their DBC cycle times), `ACTUATOR_STATUS` on its cycle and `PLANT_SYNC`
+/// (every step in lockstep, on its cycle otherwise), all through the bus faults; feed every
+/// received frame to the actuator ECU; poll it and apply its commands to the plant.
+#[derive(Debug)]
+pub struct VirtualEcu {
+    ecu: ActuatorEcu,
+    injector: FaultInjector,
+    senders: [chassis_can::e2e::E2eSender; 16],
+    frames: crate::scenario::SensorFrames,
+    status_every: u64,
+    sync_every: u64,
+    dt_ns: u64,
+    log: Vec<EcuRow>,
+    ages_ns: Vec<u64>,
+    late: u64,
+}
+
+impl VirtualEcu {
+    /// A virtual ECU for steps of `dt_ns`; `lockstep` sends `PLANT_SYNC` every step.
+    #[must_use]
+    pub fn new(dt_ns: u64, faults: &[BusFault], config: EcuConfig, lockstep: bool) -> Self {
+        let dt_ns = dt_ns.max(1);
+        let every = |def: &MessageDef| (u64::from(def.cycle_time_ms) * 1_000_000 / dt_ns).max(1);
+        Self {
+            ecu: ActuatorEcu::new(config),
+            injector: FaultInjector::new(faults),
+            senders: [chassis_can::e2e::E2eSender::new(); 16],
+            frames: crate::scenario::SensorFrames::default(),
+            status_every: every(&chassis_can::messages::ACTUATOR_STATUS),
+            sync_every: if lockstep {
+                1
+            } else {
+                every(&chassis_can::messages::PLANT_SYNC)
+            },
+            dt_ns,
+            log: Vec::new(),
+            ages_ns: Vec::new(),
+            late: 0,
+        }
+    }
+
+    /// The actuator ECU.
+    #[must_use]
+    pub fn ecu(&self) -> &ActuatorEcu {
+        &self.ecu
+    }
+
+    /// The fault injector (its log and counts).
+    #[must_use]
+    pub fn injector(&self) -> &FaultInjector {
+        &self.injector
+    }
+
+    fn encode(
+        &mut self,
+        msg: &chassis_can::messages::AnyMessage,
+    ) -> Result<Payload, chassis_can::CodecError> {
+        let def = msg.def();
+        let slot = chassis_can::messages::ALL
+            .iter()
+            .position(|d| d.id == def.id)
+            .unwrap_or(0)
+            .min(self.senders.len() - 1);
+        let mut p = msg.encode()?;
+        self.senders[slot].protect(def, &mut p)?;
+        Ok(p)
+    }
+
+    /// Step `runner.tick()`: samples the sensors and appends the frames to send now (after
+    /// the bus faults, delayed frames whose time has come included) to `out`, `PLANT_SYNC`
+    /// after the sensor frames.
+    ///
+    /// # Errors
+    /// A value the DBC cannot carry (a sensor model bug).
+    pub fn publish(
+        &mut self,
+        runner: &mut crate::scenario::Runner<'_>,
+        now_ns: u64,
+        out: &mut Vec<OutFrame>,
+    ) -> Result<(), chassis_can::CodecError> {
+        use chassis_can::messages::{AnyMessage, PLANT_SYNC, PlantSync};
+        let k = runner.tick() as u64;
+        runner.sense(&mut self.frames);
+        self.injector.update(runner.time());
+        for i in 0..self.frames.fresh.len() {
+            if self.frames.fresh[i]
+                && let Some(m) = self.frames.latest[i]
+            {
+                let p = self.encode(&m)?;
+                self.injector
+                    .process(crate::sensors::SENSOR_MESSAGES[i].id, p, now_ns, out);
+            }
+        }
+        if k.is_multiple_of(self.status_every) {
+            let p = self.encode(&AnyMessage::ActuatorStatus(self.ecu.status()))?;
+            self.injector
+                .process(chassis_can::messages::ACTUATOR_STATUS.id, p, now_ns, out);
+        }
+        if k.is_multiple_of(self.sync_every) {
+            #[allow(clippy::cast_possible_truncation)]
+            let p = self.encode(&AnyMessage::PlantSync(PlantSync { step: k as u32 }))?;
+            self.injector.process(PLANT_SYNC.id, p, now_ns, out);
+        }
+        self.injector.release(now_ns, out);
+        Ok(())
+    }
+
+    /// A frame received from the bus at `now_ns` (the ECU's clock).
+    pub fn receive(&mut self, id: u32, data: &[u8], now_ns: u64) -> Option<Verdict> {
+        self.ecu.on_frame(id, data, now_ns, now_ns)
+    }
+
+    /// Polls the actuator ECU at `now_ns`, applies its commands to the plant for the coming
+    /// step and logs the step. Does not advance the plant.
+    pub fn actuate(&mut self, runner: &mut crate::scenario::Runner<'_>, now_ns: u64) -> Commands {
+        let cmd = self.ecu.poll(now_ns);
+        let st = self.ecu.status();
+        #[allow(clippy::cast_precision_loss)]
+        let s = |ns: u64| ns as f64 / 1e9;
+        let age = self.ecu.last_force_ns().map(|t| now_ns.saturating_sub(t));
+        if let Some(a) = age {
+            if a > self.dt_ns {
+                self.late += 1;
+            }
+            self.ages_ns.push(a);
+        }
+        self.log.push(EcuRow {
+            state: st.fallback_state,
+            heartbeat_ok: st.heartbeat_ok,
+            accepted_force: st.accepted_force,
+            clock_s: s(now_ns),
+            last_heartbeat_s: self.ecu.last_heartbeat_ns().map_or(f64::NAN, s),
+            command_age_s: age.map_or(f64::NAN, s),
+            force_fl_n: cmd.force_n[0],
+        });
+        runner.apply(&cmd);
+        cmd
+    }
+
+    /// The per-step log of the actuator ECU.
+    #[must_use]
+    pub fn log(&self) -> &[EcuRow] {
+        &self.log
+    }
+
+    /// How fresh the daemon's force commands were, over the steps since the first one.
+    #[must_use]
+    pub fn freshness(&self) -> CommandFreshness {
+        let mut ages = self.ages_ns.clone();
+        ages.sort_unstable();
+        #[allow(
+            clippy::cast_precision_loss,
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss
+        )]
+        let q = |p: f64| -> f64 {
+            if ages.is_empty() {
+                return 0.0;
+            }
+            let i = ((p * ages.len() as f64).ceil() as usize).clamp(1, ages.len()) - 1;
+            ages[i] as f64 / 1e9
+        };
+        let steps = ages.len() as u64;
+        #[allow(clippy::cast_precision_loss)]
+        CommandFreshness {
+            steps,
+            late: self.late,
+            late_fraction: if steps == 0 {
+                0.0
+            } else {
+                self.late as f64 / steps as f64
+            },
+            age_p50_s: q(0.5),
+            age_p99_s: q(0.99),
+            age_max_s: q(1.0),
+        }
+    }
+
+    /// The plant's truth log as CSV with the ECU's per-step columns ([`ECU_LOG_COLUMNS`])
+    /// appended, one row per step.
+    #[must_use]
+    pub fn truth_csv(&self, log: &crate::scenario::TickLog) -> String {
+        let mut s = crate::scenario::TickLog::header();
+        for c in ECU_LOG_COLUMNS {
+            s.push(',');
+            s.push_str(c);
+        }
+        s.push('\n');
+        for (r, e) in log.rows.iter().zip(&self.log) {
+            for (i, v) in r.iter().enumerate() {
+                if i > 0 {
+                    s.push(',');
+                }
+                s.push_str(&v.to_string());
+            }
+            s.push_str(&format!(
+                ",{},{},{},{},{},{}\n",
+                e.state.label(),
+                u8::from(e.heartbeat_ok),
+                u8::from(e.accepted_force),
+                e.clock_s,
+                e.last_heartbeat_s,
+                e.command_age_s
+            ));
+        }
+        s
     }
 }
 
@@ -554,5 +829,74 @@ mod tests {
             assert_eq!(inj.log.len(), 2, "{kind:?}: start and end logged");
             assert!(inj.log[0].1.starts_with("fault start"));
         }
+    }
+
+    #[test]
+    fn corruption_changes_the_value_or_every_counter() {
+        use chassis_can::messages::{BODY_IMU, BodyImu};
+        let e2e = BODY_IMU.e2e.unwrap();
+        let mut tx = E2eSender::new();
+        let msg = BodyImu {
+            heave_accel: 1.0,
+            ..Default::default()
+        };
+        // CRC: the payload's first signal is changed (by 2^7 × 0.005 = 0.64 m/s²), CRC kept.
+        let mut inj = FaultInjector::new(&[fault(BusFaultKind::CorruptCrc, "BODY_IMU")]);
+        inj.update(1.5);
+        let mut out = Vec::new();
+        inj.process(BODY_IMU.id, tx.encode(&msg).unwrap(), 1500 * MS, &mut out);
+        let (ok, ..) = chassis_can::e2e::inspect(&e2e, out[0].payload.as_slice());
+        assert!(!ok);
+        let sig = BODY_IMU.signal("HeaveAccel").unwrap();
+        assert!((sig.physical(&out[0].payload.data) - 1.0).abs() > 0.6);
+        // Counter: wrong on every frame, each a jump from the one before.
+        let mut inj = FaultInjector::new(&[fault(BusFaultKind::CorruptCounter, "BODY_IMU")]);
+        inj.update(1.5);
+        out.clear();
+        for k in 0..3u64 {
+            inj.process(
+                BODY_IMU.id,
+                tx.encode(&msg).unwrap(),
+                (1500 + 2 * k) * MS,
+                &mut out,
+            );
+        }
+        let counters: Vec<u8> = out
+            .iter()
+            .map(|f| chassis_can::e2e::inspect(&e2e, f.payload.as_slice()).3)
+            .collect();
+        // Sent with counters 1, 2, 3: carried as 1+5, 2+10, 3+15 (mod 16).
+        assert_eq!(counters, [6, 12, 2]);
+    }
+
+    #[test]
+    fn command_freshness_counts_steps_whose_latest_command_is_older_than_a_period() {
+        let s = crate::scenario::Scenario::load(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../configs/scenarios/faults_full_iso_c.toml"),
+        )
+        .unwrap();
+        let mut runner = crate::scenario::Runner::new(&s, false).unwrap();
+        let mut v = VirtualEcu::new(2 * MS, &[], EcuConfig::default(), false);
+        let mut force = E2eSender::new();
+        let mut out = Vec::new();
+        // Commands at 0, 2 and 4 ms, then none: the step at 6 ms sees a 2 ms old one (within
+        // the period), the step at 8 ms a 4 ms old one (late).
+        for k in 0..5u64 {
+            let t = k * 2 * MS;
+            out.clear();
+            v.publish(&mut runner, t, &mut out).unwrap();
+            if k < 3 {
+                let p = force.encode(&ActuatorForceCmd::default()).unwrap();
+                v.receive(ACTUATOR_FORCE_CMD.id.into(), p.as_slice(), t);
+            }
+            v.actuate(&mut runner, t);
+            runner.advance();
+        }
+        let f = v.freshness();
+        assert_eq!((f.steps, f.late), (5, 1));
+        assert!((f.age_max_s - 0.004).abs() < 1e-12);
+        assert_eq!(v.log().len(), 5);
+        assert!(v.log()[4].command_age_s > 0.0039);
     }
 }

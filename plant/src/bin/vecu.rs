@@ -17,13 +17,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use chassis_can::Payload;
-use chassis_can::e2e::E2eSender;
-use chassis_can::messages::{ACTUATOR_STATUS, AnyMessage, PLANT_SYNC, PlantSync};
+use chassis_can::messages::FallbackState;
 use clap::{Parser, ValueEnum};
-use plant::scenario::{BusFault, BusFaultKind, Runner, Scenario, SensorFrames};
-use plant::sensors::SENSOR_MESSAGES;
-use plant::vecu::{ActuatorEcu, EcuConfig, FaultInjector, OutFrame};
+use plant::scenario::{BusFault, BusFaultKind, Runner, Scenario};
+use plant::vecu::{CommandFreshness, EcuConfig, OutFrame, VirtualEcu};
 use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, StandardId};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -50,7 +47,8 @@ struct Args {
     /// Clock source.
     #[arg(long, value_enum, default_value = "realtime")]
     clock: Clock,
-    /// Output folder for truth.csv, actuator.csv, metrics.json and faults.log.
+    /// Output folder for truth.csv (with the actuator ECU state per step), actuator.csv,
+    /// metrics.json, summary.json and faults.log.
     #[arg(long, default_value = "out/vecu")]
     out: PathBuf,
     /// Extra bus fault, `KIND:MESSAGE:START_S[:END_S]` (KIND as in scenario files; MESSAGE
@@ -117,7 +115,6 @@ fn main() -> ExitCode {
 struct Bus {
     socket: CanSocket,
     t0: Instant,
-    senders: [E2eSender; 16],
 }
 
 impl Bus {
@@ -134,19 +131,29 @@ impl Bus {
             .write_frame_insist(&frame)
             .context("sending on the CAN interface")
     }
-
-    fn encode(&mut self, msg: &AnyMessage) -> anyhow::Result<Payload> {
-        let def = msg.def();
-        let slot = chassis_can::messages::ALL
-            .iter()
-            .position(|d| d.id == def.id)
-            .context("message in the DBC")?;
-        let mut p = msg.encode()?;
-        self.senders[slot].protect(def, &mut p)?;
-        Ok(p)
-    }
 }
 
+/// What `summary.json` reports about a run.
+#[derive(serde::Serialize)]
+struct RunSummary {
+    clock: &'static str,
+    steps: usize,
+    complete: bool,
+    wall_s: f64,
+    steps_per_s: f64,
+    /// Real time: steps that started more than one period late.
+    late_steps: u64,
+    /// Lockstep: SYNCs the daemon did not answer in time.
+    unanswered_syncs: u64,
+    /// Freshness of the daemon's force commands per step.
+    commands: CommandFreshness,
+    /// Plant time of the first step the actuators were passive after having followed the
+    /// daemon (heartbeat lost), s.
+    heartbeat_lost_at_s: Option<f64>,
+    faults: Vec<String>,
+}
+
+#[allow(clippy::too_many_lines)]
 fn real_main() -> anyhow::Result<()> {
     let args = Args::parse();
     let mut scenario = Scenario::load(&args.scenario)?;
@@ -158,33 +165,33 @@ fn real_main() -> anyhow::Result<()> {
     socket
         .set_nonblocking(true)
         .context("non-blocking socket")?;
-    let mut bus = Bus {
+    let bus = Bus {
         socket,
         t0: Instant::now(),
-        senders: [E2eSender::new(); 16],
     };
     let stop = Arc::new(AtomicBool::new(false));
     signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&stop))?;
     signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&stop))?;
 
     let mut runner = Runner::new(&scenario, args.passive)?;
-    let mut ecu = ActuatorEcu::new(EcuConfig {
-        heartbeat_timeout_cycles: args.heartbeat_timeout_cycles,
-        ..EcuConfig::default()
-    });
-    let mut inj = FaultInjector::new(&scenario.file.bus_faults);
-    let mut frames = SensorFrames::default();
-    let mut out: Vec<OutFrame> = Vec::with_capacity(32);
-    let mut actuator_log =
-        String::from("t_s,fallback_state,heartbeat_ok,accepted_force,force_fl_n\n");
     let dt = runner.dt();
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let dt_ns = (dt * 1e9).round() as u64;
-    let status_every = (u64::from(ACTUATOR_STATUS.cycle_time_ms) * 1_000_000 / dt_ns).max(1);
-    let sync_every = (u64::from(PLANT_SYNC.cycle_time_ms) * 1_000_000 / dt_ns).max(1);
+    let lockstep = args.clock == Clock::Lockstep;
+    let mut vecu = VirtualEcu::new(
+        dt_ns,
+        &scenario.file.bus_faults,
+        EcuConfig {
+            heartbeat_timeout_cycles: args.heartbeat_timeout_cycles,
+            ..EcuConfig::default()
+        },
+        lockstep,
+    );
+    let mut out: Vec<OutFrame> = Vec::with_capacity(32);
     let mut late = 0u64;
     let mut slip = Duration::ZERO;
     let mut sync_misses = 0u32;
+    let mut unanswered = 0u64;
     let mut lockstep_lost = false;
     eprintln!(
         "vecu: {} on {} ({:?} clock), {} steps of {:.1} ms",
@@ -194,12 +201,13 @@ fn real_main() -> anyhow::Result<()> {
         runner.ticks(),
         dt * 1e3
     );
+    let started = Instant::now();
     while !runner.done() && !stop.load(Ordering::Relaxed) {
         let k = runner.tick() as u64;
         // Time base of the E2E checks: the monotonic clock in real time, simulated time in
         // lockstep (so a slow machine never looks like a lost heartbeat).
         let sim_ns = k * dt_ns;
-        if args.clock == Clock::Realtime || lockstep_lost {
+        if !lockstep || lockstep_lost {
             // Absolute deadlines; a step more than one period late is counted and the schedule
             // slips to now instead of bursting frames to catch up.
             let deadline = Duration::from_nanos(k * dt_ns) + slip;
@@ -211,51 +219,26 @@ fn real_main() -> anyhow::Result<()> {
                 slip += now - deadline;
             }
         }
-        let clock_ns = |bus: &Bus| {
-            if args.clock == Clock::Lockstep {
-                sim_ns
-            } else {
-                bus.now_ns()
-            }
-        };
-        drain(&bus, &mut ecu, clock_ns(&bus));
-        runner.sense(&mut frames);
-        let t_s = runner.time();
-        inj.update(t_s);
+        let clock_ns = |bus: &Bus| if lockstep { sim_ns } else { bus.now_ns() };
+        drain(&bus, &mut vecu, clock_ns(&bus));
         out.clear();
-        let now = clock_ns(&bus);
-        for (i, fresh) in frames.fresh.iter().enumerate() {
-            if *fresh && let Some(m) = frames.latest[i] {
-                let p = bus.encode(&m)?;
-                inj.process(SENSOR_MESSAGES[i].id, p, now, &mut out);
-            }
-        }
-        if k.is_multiple_of(status_every) {
-            let p = bus.encode(&AnyMessage::ActuatorStatus(ecu.status()))?;
-            inj.process(ACTUATOR_STATUS.id, p, now, &mut out);
-        }
-        let sync_now = args.clock == Clock::Lockstep || k.is_multiple_of(sync_every);
-        if sync_now {
-            #[allow(clippy::cast_possible_truncation)]
-            let p = bus.encode(&AnyMessage::PlantSync(PlantSync { step: k as u32 }))?;
-            inj.process(PLANT_SYNC.id, p, now, &mut out);
-        }
-        inj.release(now, &mut out);
+        vecu.publish(&mut runner, clock_ns(&bus), &mut out)?;
         for f in &out {
             bus.send(f)?;
         }
-        if args.clock == Clock::Lockstep && !lockstep_lost {
+        if lockstep && !lockstep_lost {
             #[allow(clippy::cast_possible_truncation)]
             let want = k as u16;
             let deadline = Instant::now() + Duration::from_millis(args.sync_timeout_ms);
             loop {
-                drain(&bus, &mut ecu, sim_ns);
-                if ecu.sync_echo() == Some(want) {
+                drain(&bus, &mut vecu, sim_ns);
+                if vecu.ecu().sync_echo() == Some(want) {
                     sync_misses = 0;
                     break;
                 }
                 if Instant::now() >= deadline {
                     sync_misses += 1;
+                    unanswered += 1;
                     eprintln!(
                         "vecu: step {k}: no answer to SYNC within {} ms",
                         args.sync_timeout_ms
@@ -275,30 +258,68 @@ fn real_main() -> anyhow::Result<()> {
                 std::thread::sleep(Duration::from_micros(50));
             }
         }
-        let cmd = ecu.poll(clock_ns(&bus));
-        let st = ecu.status();
-        actuator_log.push_str(&format!(
-            "{t_s},{},{},{},{}\n",
-            st.fallback_state.label(),
-            u8::from(st.heartbeat_ok),
-            u8::from(st.accepted_force),
-            cmd.force_n[0]
-        ));
-        runner.apply(&cmd);
+        vecu.actuate(&mut runner, clock_ns(&bus));
         runner.advance();
     }
+    let wall_s = started.elapsed().as_secs_f64();
     let ran = runner.tick();
-    let log_text = runner.log().to_csv();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    std::fs::write(args.out.join("truth.csv"), log_text)?;
+    std::fs::write(args.out.join("truth.csv"), vecu.truth_csv(runner.log()))?;
+    let mut actuator_log =
+        String::from("t_s,fallback_state,heartbeat_ok,accepted_force,force_fl_n\n");
+    for (k, e) in vecu.log().iter().enumerate() {
+        #[allow(clippy::cast_precision_loss)]
+        let t_s = k as f64 * dt;
+        actuator_log.push_str(&format!(
+            "{t_s},{},{},{},{}\n",
+            e.state.label(),
+            u8::from(e.heartbeat_ok),
+            u8::from(e.accepted_force),
+            e.force_fl_n
+        ));
+    }
     std::fs::write(args.out.join("actuator.csv"), actuator_log)?;
     let mut flog = std::fs::File::create(args.out.join("faults.log"))?;
-    for (t, line) in &inj.log {
+    for (t, line) in &vecu.injector().log {
         writeln!(flog, "{t:.3} {line}")?;
         eprintln!("vecu: t={t:.3} s {line}");
     }
     let complete = runner.done();
+    let mut followed = false;
+    let mut lost_at = None;
+    for (k, e) in vecu.log().iter().enumerate() {
+        followed |= e.state == FallbackState::Normal || e.heartbeat_ok;
+        if followed && e.state == FallbackState::PassiveHeartbeatLost {
+            #[allow(clippy::cast_precision_loss)]
+            let t = k as f64 * dt;
+            lost_at = Some(t);
+            break;
+        }
+    }
+    let commands = vecu.freshness();
+    #[allow(clippy::cast_precision_loss)]
+    let summary = RunSummary {
+        clock: if lockstep { "lockstep" } else { "realtime" },
+        steps: ran,
+        complete,
+        wall_s,
+        steps_per_s: ran as f64 / wall_s.max(1e-9),
+        late_steps: late,
+        unanswered_syncs: unanswered,
+        commands,
+        heartbeat_lost_at_s: lost_at,
+        faults: vecu
+            .injector()
+            .log
+            .iter()
+            .map(|(t, l)| format!("{t:.3} {l}"))
+            .collect(),
+    };
+    std::fs::write(
+        args.out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
     if complete {
         let r = runner.finish("over CAN")?;
         std::fs::write(
@@ -307,15 +328,22 @@ fn real_main() -> anyhow::Result<()> {
         )?;
     }
     eprintln!(
-        "vecu: {ran} steps{}, {late} steps late by more than one period; wrote {}",
+        "vecu: {ran} steps{} in {wall_s:.2} s, {late} steps late by more than one period; \
+         force commands older than one period in {} of {} steps ({:.3} %, age p99 {:.3} ms, \
+         max {:.3} ms); wrote {}",
         if complete { "" } else { " (stopped early)" },
+        commands.late,
+        commands.steps,
+        commands.late_fraction * 100.0,
+        commands.age_p99_s * 1e3,
+        commands.age_max_s * 1e3,
         args.out.display()
     );
     Ok(())
 }
 
 /// Reads every pending frame into the actuator ECU.
-fn drain(bus: &Bus, ecu: &mut ActuatorEcu, now_ns: u64) {
+fn drain(bus: &Bus, vecu: &mut VirtualEcu, now_ns: u64) {
     loop {
         match bus.socket.read_frame() {
             Ok(frame) => {
@@ -323,7 +351,7 @@ fn drain(bus: &Bus, ecu: &mut ActuatorEcu, now_ns: u64) {
                     continue;
                 }
                 let id = frame.raw_id() & 0x1FFF_FFFF;
-                ecu.on_frame(id, frame.data(), now_ns, now_ns);
+                vecu.receive(id, frame.data(), now_ns);
             }
             Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
             Err(e) => {

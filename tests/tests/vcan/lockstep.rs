@@ -1,54 +1,41 @@
 //! `vecu` and `chassisd` as separate processes in lockstep over a real vcan bus: every plant
-//! step is answered, the actuator ECU follows the daemon, and the daemon's skyhook lowers the
-//! body acceleration below the passive car's (the in-process runner on the same scenario).
+//! step is answered, the actuator ECU follows the daemon, the daemon's skyhook lowers the body
+//! acceleration below the passive car's, and the run equals the in-process run of the same
+//! engine (`chassisd-sim`) to rounding: the bus adds nothing but the DBC's quantisation.
+//!
+//! With `CHASSIS_BENCH_OUT=<dir>` set, the lockstep rate goes to `<dir>/lockstep.json`.
 
 use std::process::{Command, Stdio};
 
-use chassis_tests::{Vcan, repo_root, workspace_bin};
+use chassis_tests::{
+    Vcan, compare_json, daemon_config, environment, read_json, repo_root, spawn_daemon_with,
+    timing_bin, workspace_bin,
+};
+
+/// Relative agreement required between the run over vcan and the in-process run.
+const EQUAL_REL: f64 = 1e-9;
 
 #[test]
-fn vecu_and_chassisd_close_the_loop_in_lockstep() {
+#[allow(clippy::too_many_lines)]
+fn vecu_and_chassisd_close_the_loop_in_lockstep_and_equal_the_in_process_run() {
     let bus = Vcan::new("lockstep");
     let root = repo_root();
-    let sock = std::env::temp_dir().join(format!("chassisd-lockstep-{}.sock", std::process::id()));
-    let cfg = std::fs::read_to_string(root.join("configs/daemon/lockstep-vcan.toml"))
-        .unwrap()
-        .replace(
-            "../vehicles/",
-            &format!("{}/configs/vehicles/", root.display()),
-        )
-        .replace(
-            "../controllers/",
-            &format!("{}/configs/controllers/", root.display()),
-        )
-        .replace(
-            "interface = \"vcan0\"",
-            &format!("interface = \"{}\"", bus.iface()),
-        )
-        .replace("/run/chassisd/status.sock", &sock.display().to_string())
-        // The daemon's wall-clock SYNC watchdog: under emulation (the VM) two processes in
-        // lockstep can be descheduled for long stretches; allow for it.
-        .replace(
+    // The daemon's wall-clock SYNC watchdog: under emulation (the VM) two processes in
+    // lockstep can be descheduled for long stretches; allow for it.
+    let cfg_path = daemon_config(
+        &bus,
+        "lockstep-vcan.toml",
+        &[(
             "clock = \"can-sync\"",
             "clock = \"can-sync\"\nsync_timeout_ms = 2000",
-        );
-    let cfg_path = bus.dir.join("chassisd.toml");
-    std::fs::write(&cfg_path, cfg).unwrap();
-    let daemon_log = std::fs::File::create(bus.dir.join("chassisd.log")).unwrap();
-    let mut daemon = bus
-        .command(workspace_bin("chassisd"))
-        .arg("run")
-        .arg(&cfg_path)
-        .stderr(daemon_log.try_clone().unwrap())
-        .stdout(daemon_log)
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(500));
+        )],
+    );
+    let mut daemon = spawn_daemon_with(&bus, &timing_bin("chassisd"), &cfg_path, "chassisd.log");
 
     let scenario = root.join("configs/scenarios/seed001_full_bump.toml");
     let out = bus.dir.join("vecu");
     let v = bus
-        .command(workspace_bin("vecu"))
+        .command(timing_bin("vecu"))
         .args(["--iface", bus.iface(), "--clock", "lockstep", "--scenario"])
         .arg(&scenario)
         .arg("--out")
@@ -93,10 +80,8 @@ fn vecu_and_chassisd_close_the_loop_in_lockstep() {
         .output()
         .unwrap();
     assert!(p.status.success(), "{}", String::from_utf8_lossy(&p.stderr));
-    let read = |d: &std::path::Path| -> serde_json::Value {
-        serde_json::from_slice(&std::fs::read(d.join("metrics.json")).unwrap()).unwrap()
-    };
-    let (over_can, passive) = (read(&out), read(&passive_dir));
+    let over_can = read_json(&out.join("metrics.json"));
+    let passive = read_json(&passive_dir.join("metrics.json"));
     let peak = |m: &serde_json::Value| m["ride"]["peak_accel_mps2"].as_f64().unwrap();
     let wk = |m: &serde_json::Value| m["ride"]["weighted_rms_mps2"].as_f64().unwrap();
     eprintln!(
@@ -119,4 +104,121 @@ fn vecu_and_chassisd_close_the_loop_in_lockstep() {
         forces.iter().all(|f| *f > 0.0 && *f <= 3000.0),
         "forces {forces:?}"
     );
+
+    // The same daemon configuration and scenario with the daemon's engine in-process.
+    let inproc_dir = bus.dir.join("inproc");
+    let sim = Command::new(workspace_bin("chassisd-sim"))
+        .arg("--config")
+        .arg(&cfg_path)
+        .arg("--scenario")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&inproc_dir)
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let inproc = read_json(&inproc_dir.join("metrics.json"));
+    let diffs = compare_json(&over_can, &inproc, &["controller"])
+        .unwrap_or_else(|e| panic!("metrics differ in shape or text: {e}"));
+    let worst = diffs
+        .iter()
+        .max_by(|a, b| a.relative.total_cmp(&b.relative))
+        .unwrap();
+    eprintln!(
+        "lockstep over vcan vs in-process engine: {} metrics, worst relative difference {:.3e} ({}: {} vs {})",
+        diffs.len(),
+        worst.relative,
+        worst.path,
+        worst.a,
+        worst.b
+    );
+    assert!(diffs.len() > 30, "{} metrics compared", diffs.len());
+    let bad: Vec<_> = diffs.iter().filter(|d| d.relative > EQUAL_REL).collect();
+    assert!(
+        bad.is_empty(),
+        "metrics differ beyond {EQUAL_REL}: {bad:#?}"
+    );
+
+    // The truth logs agree step by step too (the plant's columns; the ECU's clock columns
+    // differ by design: before step 0 the daemon already sent heartbeats over the bus).
+    let truth = |d: &std::path::Path| -> Vec<Vec<f64>> {
+        let text = std::fs::read_to_string(d.join("truth.csv")).unwrap();
+        let plant_columns = text
+            .lines()
+            .next()
+            .unwrap()
+            .split(',')
+            .position(|c| c == "ecu_state")
+            .expect("the actuator ECU's columns");
+        text.lines()
+            .skip(1)
+            .map(|l| {
+                l.split(',')
+                    .take(plant_columns)
+                    .map(|x| x.parse().unwrap())
+                    .collect()
+            })
+            .collect()
+    };
+    let (a, b) = (truth(&out), truth(&inproc_dir));
+    assert_eq!(a.len(), b.len());
+    let mut worst_row = (0usize, 0usize, 0.0f64);
+    for (k, (ra, rb)) in a.iter().zip(&b).enumerate() {
+        for (j, (x, y)) in ra.iter().zip(rb).enumerate() {
+            let d = (x - y).abs() / x.abs().max(y.abs()).max(1e-12);
+            if d > worst_row.2 {
+                worst_row = (k, j, d);
+            }
+        }
+    }
+    eprintln!(
+        "truth logs: {} steps, worst relative difference {:.3e} (step {}, column {})",
+        a.len(),
+        worst_row.2,
+        worst_row.0,
+        worst_row.1
+    );
+    assert!(worst_row.2 <= EQUAL_REL, "truth logs differ: {worst_row:?}");
+
+    // Lockstep rate, for scripts/bench.
+    let summary = read_json(&out.join("summary.json"));
+    let ticks = summary["steps"].as_u64().unwrap();
+    let seconds = summary["wall_s"].as_f64().unwrap();
+    #[allow(clippy::cast_precision_loss)]
+    let ticks_per_s = ticks as f64 / seconds;
+    let rate = over_can["loop_rate_hz"].as_f64().unwrap();
+    // Which build ran (the newer of release and the tests' profile: `timing_bin`).
+    let build = if timing_bin("vecu").starts_with(chassis_tests::target_dir().join("release")) {
+        "release"
+    } else {
+        "debug"
+    };
+    eprintln!(
+        "lockstep rate ({}, {build} build): {ticks} ticks in {seconds:.2} s = {ticks_per_s:.0} ticks/s, {:.2}× real time at {rate} Hz",
+        environment(),
+        ticks_per_s / rate
+    );
+    if let Some(dir) = std::env::var_os("CHASSIS_BENCH_OUT") {
+        let dir = std::path::PathBuf::from(dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let doc = serde_json::json!({
+            "ticks": ticks,
+            "seconds": seconds,
+            "ticks_per_s": ticks_per_s,
+            "loop_rate_hz": rate,
+            "realtime_factor": ticks_per_s / rate,
+            "environment": environment(),
+            "build": build,
+            "scenario": over_can["scenario"],
+        });
+        std::fs::write(
+            dir.join("lockstep.json"),
+            serde_json::to_string_pretty(&doc).unwrap() + "\n",
+        )
+        .unwrap();
+    }
 }
