@@ -76,5 +76,21 @@ fn vecu_publishes_every_sensor_message_at_its_cycle_time_with_valid_e2e() {
     );
     let truth = std::fs::read_to_string(out_dir.join("truth.csv")).unwrap();
     assert_eq!(truth.lines().count(), 1 + 1000);
+    // The truth log carries the actuator ECU's state per step: Init, no heartbeat, and no
+    // force command ever (its age is NaN); the summary counts no command steps.
+    let header: Vec<&str> = truth.lines().next().unwrap().split(',').collect();
+    let state = header.iter().position(|c| *c == "ecu_state").unwrap();
+    let age = header
+        .iter()
+        .position(|c| *c == "ecu_command_age_s")
+        .unwrap();
+    for l in truth.lines().skip(1) {
+        let f: Vec<&str> = l.split(',').collect();
+        assert_eq!((f[state], f[age]), ("Init", "NaN"), "{l}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["steps"], 1000);
+    assert_eq!(summary["commands"]["steps"], 0);
     assert!(out_dir.join("metrics.json").exists());
 }
