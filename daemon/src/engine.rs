@@ -112,6 +112,9 @@ pub struct Engine {
     engaged_since_ns: Option<u64>,
     sync_step: u32,
     sync_seen: bool,
+    /// Kernel reception time (monotonic) of the last SYNC seen, for the loop timing: in
+    /// lockstep the frames themselves carry plant-clock times.
+    sync_kernel_rx_ns: Option<u64>,
     internal: bool,
     shutdown: bool,
     shutdown_ticks: u32,
@@ -191,6 +194,7 @@ impl Engine {
             engaged_since_ns: None,
             sync_step: 0,
             sync_seen: false,
+            sync_kernel_rx_ns: None,
             internal: false,
             shutdown: false,
             shutdown_ticks: 0,
@@ -345,11 +349,13 @@ impl Engine {
                     // they are judged on the plant's clock (step × period), so a slow machine
                     // never makes them look stale or late.
                     let t = if lockstep { self.next_step_ns() } else { now };
+                    let kernel_rx_ns = f.rx_ns;
                     if lockstep {
                         f.rx_ns = t;
                     }
                     if let Some(step) = self.on_frame(&f, t, sink) {
                         seen = Some(step);
+                        self.sync_kernel_rx_ns = Some(kernel_rx_ns);
                         if lockstep {
                             return seen;
                         }
@@ -893,9 +899,10 @@ impl Engine {
         self.frames.records_dropped += 1;
     }
 
-    /// Reception time of the last accepted `PLANT_SYNC`, ns.
+    /// Kernel reception time (monotonic clock) of the last accepted `PLANT_SYNC`, ns: the
+    /// instant a SYNC-triggered tick was due, for its wake-up latency.
     #[must_use]
     pub fn last_sync_rx_ns(&self) -> Option<u64> {
-        self.rx[Input::PlantSync as usize].last_good_ns()
+        self.sync_kernel_rx_ns
     }
 }

@@ -574,6 +574,12 @@ fn can_sync_runs_one_tick_per_sync_answers_each_step_and_detects_sync_loss() {
         plant.heartbeats.iter().any(|h| h.1 == Mode::Active),
         "Active in lockstep"
     );
+    // Wake-up latency is measured from the SYNC frame's reception on the loop's clock (here
+    // the tick starts at the instant the SYNC arrives), not from the plant-clock stamps the
+    // frames carry for their E2E ages.
+    let wake = engine.snapshot().wake.summary();
+    assert!(wake.count >= 300, "one wake-up per tick: {wake:?}");
+    assert!(wake.max_us < 1.0, "SYNC-triggered wake-up latency {wake:?}");
     // The plant stopped: sync lost, SafeStop after the sync timeout.
     assert!(engine.faults().has(Fault::SyncLost));
     let lost_at = clock.now_ns();
