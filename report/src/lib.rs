@@ -4,5 +4,6 @@
 
 pub mod laws;
 pub mod nn;
+pub mod plots;
 pub mod suspension;
 pub mod sweep;
