@@ -223,9 +223,12 @@ def vcan_latency_section():
     print(f"plays the plant every 1 ms: BODY_IMU, then PLANT_SYNC; latency = from just before the")
     print("sensor frame is written to the reception of the answer (chassisd: the ACTUATOR_FORCE_CMD")
     print("of the tick that answered that SYNC; can-echo: the echo of that SYNC). Both programs at")
-    print(f"SCHED_FIFO {j['program_priority']}, the tool at {j['tool_priority']}; "
-          f"{j['steps'] - j['warm_up_steps']} measured steps each after {j['warm_up_steps']} warm-up steps.")
-    print(f"Ran {vm_description(j['machine'])}. Goal: chassisd p99 ≤ 2× can-echo p99.\n")
+    blocks = j.get("blocks", 1)
+    print(f"SCHED_FIFO {j['program_priority']}, the tool at {j['tool_priority']}; {j['steps']} steps each in "
+          f"{blocks} alternating block{'s' if blocks > 1 else ''} (a fresh process each, the first "
+          f"{j['warm_up_steps']} steps of a block a warm-up).")
+    build = f", {j['build']} builds" if j.get("build") else ""
+    print(f"Ran {vm_description(j['machine'])}{build}. Goal: chassisd p99 ≤ 2× can-echo p99.\n")
     print("| | samples | p50 | p99 | p99.9 | max | overruns |")
     print("|---|---|---|---|---|---|---|")
     for name, s, o in (("chassisd, PID at 1 kHz", c, j["chassisd"]["overruns"]),
@@ -235,7 +238,13 @@ def vcan_latency_section():
     r = j["p99_ratio"]
     print(f"\np99 ratio chassisd / can-echo: {r:.2f} (goal ≤ 2: {'met' if r <= 2.0 else 'NOT met'}). "
           "An overrun is a step answered after the next 1 ms deadline; the tool then resumes at the "
-          "next future deadline.")
+          "next future deadline.", end="")
+    d = j["chassisd"]
+    if d.get("measured_steps") and d.get("active_steps") is not None and d["active_steps"] < d["measured_steps"]:
+        print(f" chassisd's samples are the {d['active_steps']} of {d['measured_steps']} measured steps answered "
+              "by a tick in Active with the PID law; the others fell in a safe stop and re-arm after "
+              "the plant stalled longer than `sync_timeout_ms`.", end="")
+    print()
 
 
 def lockstep_section():
@@ -243,28 +252,25 @@ def lockstep_section():
     if not f.exists():
         return
     j = json.loads(f.read_text())
-    ticks = j.get("ticks")
-    wall = j.get("wall_s")
-    tps = j.get("ticks_per_second")
-    if tps is None and ticks and wall:
-        tps = ticks / wall
     print("\n## Lockstep ticks per second over vcan (`tests/tests/vcan/lockstep.rs`)\n")
-    print("vecu and chassisd in lockstep (`can-sync`): the plant sends its sensor frames and")
-    print("PLANT_SYNC(k), waits for the commands of step k, then integrates; as fast as the machine")
-    print("allows. Ticks per second = lockstep steps completed / wall time.")
-    if j.get("machine"):
-        print(f"Ran {vm_description(j['machine'])}.")
-    print("\n| ticks | wall time | ticks per second | simulated s per wall s |")
-    print("|---|---|---|---|")
-    sim = j.get("simulated_s")
-    rtf = f"{sim / wall:.2f}" if sim and wall else ""
-    print(f"| {ticks if ticks is not None else '?'} | {f'{wall:.2f} s' if wall else '?'} | "
-          f"{f'{tps:,.0f}' if tps else '?'} | {rtf} |")
-    extra = {k: v for k, v in j.items()
-             if k not in ("ticks", "wall_s", "ticks_per_second", "simulated_s", "machine")
-             and isinstance(v, (int, float, str))}
-    if extra:
-        print("\n" + "; ".join(f"{k}: {v}" for k, v in extra.items()) + ".")
+    print("`vecu` and `chassisd` as separate processes in lockstep (`can-sync`): the plant sends its")
+    print("sensor frames and PLANT_SYNC(k), waits for the commands of step k, then integrates, as fast")
+    print("as the machine allows. Ticks per second = lockstep steps completed / wall time; the")
+    print("real-time factor divides it by the loop rate the plant steps stand for.")
+    env = j.get("environment")
+    where = vcan_where().removeprefix("running ")
+    where = where or {"vm": "inside a VM", "native": "natively"}.get(env, "")
+    if where:
+        print(f"Ran {where}" + (f", {j['build']} build" if j.get("build") else "") + ".")
+    if j.get("scenario"):
+        print(f"Scenario: `{j['scenario']}`.")
+    print("\n| ticks | wall time | ticks per second | loop rate | × real time |")
+    print("|---|---|---|---|---|")
+    tps = j.get("ticks_per_s") or (j["ticks"] / j["seconds"])
+    rate = j.get("loop_rate_hz")
+    rtf = j.get("realtime_factor") or (tps / rate if rate else None)
+    print(f"| {j['ticks']} | {j['seconds']:.2f} s | {tps:,.0f} | "
+          f"{f'{rate:g} Hz' if rate else '?'} | {f'{rtf:.2f}×' if rtf else '?'} |")
 
 
 SECTIONS = {

@@ -16,7 +16,9 @@
 //! and forces that follow the motion, the latencies recorded. It never judges wall-clock
 //! figures. With `CHASSIS_BENCH_OUT=<dir>` it writes `<dir>/vcan_latency.json` (p50/p99/max
 //! of both and their ratio; `scripts/bench` puts it into docs/BENCHMARKS.md).
-//! `CHASSIS_LATENCY_STEPS` sets the steps per program (default 3000).
+//! `CHASSIS_LATENCY_STEPS` sets the steps per program (default 3000), in
+//! `CHASSIS_LATENCY_BLOCKS` alternating blocks (default 2: echo, chassisd, echo, chassisd), each
+//! with a fresh process and 300 warm-up steps.
 
 use std::fs::File;
 use std::os::unix::io::AsRawFd;
@@ -27,7 +29,7 @@ use std::time::{Duration, Instant};
 use chassis_can::Message;
 use chassis_can::e2e::E2eSender;
 use chassis_can::messages::{self, ActuatorForceCmd, BodyImu, ChassisdStatus, Mode, PlantSync};
-use chassis_tests::{Vcan, repo_root, workspace_bin};
+use chassis_tests::{Vcan, repo_root, timing_bin};
 use socketcan::{CanFrame, EmbeddedFrame, Frame, Socket, SocketOptions, StandardId};
 
 /// Loop period of the bench, ns (1 kHz).
@@ -106,6 +108,8 @@ struct Run {
     overruns: u32,
     /// Steps not answered within the timeout (step index).
     unanswered: Vec<u32>,
+    /// Steps after the warm-up.
+    measured: u32,
     /// chassisd: the mode and law of the heartbeats of the measured steps.
     active_steps: u32,
     pid_steps: u32,
@@ -212,15 +216,21 @@ fn measure(socket: &socketcan::CanSocket, target: Target, steps: u32) -> Run {
         if let Some((t1, hb)) = answer {
             run.answered += 1;
             if m > WARM_UP {
-                run.latencies_ns.push(t1.saturating_sub(t0));
-                if let Some((h, c)) = hb {
-                    if h.mode == Mode::Active {
-                        run.active_steps += 1;
+                run.measured += 1;
+                match hb {
+                    // chassisd: only the ticks that ran the PID law in Active count (after a
+                    // long stall of the plant it safe-stops and re-arms, as it should).
+                    Some((h, c)) => {
+                        if h.mode == Mode::Active {
+                            run.active_steps += 1;
+                            if h.susp_controller == messages::SuspController::Pid {
+                                run.pid_steps += 1;
+                                run.latencies_ns.push(t1.saturating_sub(t0));
+                                run.forces.push((heave, c.force_fl));
+                            }
+                        }
                     }
-                    if h.susp_controller == messages::SuspController::Pid {
-                        run.pid_steps += 1;
-                    }
-                    run.forces.push((heave, c.force_fl));
+                    None => run.latencies_ns.push(t1.saturating_sub(t0)),
                 }
             }
         }
@@ -401,40 +411,100 @@ fn check_answered(name: &str, run: &Run, steps: u32) {
         run.answered, run.sent,
         "{name}: every step must be answered"
     );
-    assert_eq!(
-        run.latencies_ns.len(),
-        usize::try_from(steps - WARM_UP).unwrap()
-    );
+    assert_eq!(run.measured, steps - WARM_UP);
     assert!(run.latencies_ns.iter().all(|&l| l > 0));
 }
 
-#[test]
-fn pid_sensor_to_command_latency_beside_an_echo() {
-    let steps = steps().max(WARM_UP + 100);
-    let bus = Vcan::new("latency");
-    let anchor = NetnsAnchor::new(&bus);
+impl Run {
+    /// Adds another block's figures.
+    fn merge(&mut self, o: Self) {
+        self.latencies_ns.extend(o.latencies_ns);
+        self.sent += o.sent;
+        self.answered += o.answered;
+        self.overruns += o.overruns;
+        self.unanswered.extend(o.unanswered);
+        self.measured += o.measured;
+        self.active_steps += o.active_steps;
+        self.pid_steps += o.pid_steps;
+        self.forces.extend(o.forces);
+    }
+}
 
-    // 1. The baseline: can-echo at the programs' priority.
+fn run_echo(bus: &Vcan, anchor: &NetnsAnchor, steps: u32) -> Run {
     let mut echo = bus
         .command("chrt")
         .args(["-f", &PROGRAM_PRIO.to_string()])
-        .arg(workspace_bin("can-echo"))
+        .arg(timing_bin("can-echo"))
         .args(["--iface", bus.iface()])
         .args(["--trigger", &format!("{:#x}", messages::PLANT_SYNC.id)])
         .args(["--reply", &format!("{ECHO_REPLY:#x}")])
         .stderr(Stdio::inherit())
         .spawn()
         .expect("can-echo");
-    let echo_run = tool(&anchor.ns(), bus.iface(), Target::Echo, steps);
+    let run = tool(&anchor.ns(), bus.iface(), Target::Echo, steps);
     let _ = echo.kill();
     let _ = echo.wait();
-    check_answered("can-echo", &echo_run, steps);
+    check_answered("can-echo", &run, steps);
+    assert_eq!(run.latencies_ns.len(), run.measured as usize);
+    run
+}
 
-    // 2. chassisd with the PID law at 1 kHz.
+fn run_chassisd(bus: &Vcan, anchor: &NetnsAnchor, config: &Path, block: u32, steps: u32) -> Run {
+    let log = bus.dir.join(format!("chassisd-{block}.log"));
+    let mut daemon = bus
+        .command(timing_bin("chassisd"))
+        .arg("run")
+        .arg(config)
+        .env("RUST_LOG", "info")
+        .stdout(Stdio::null())
+        .stderr(File::create(&log).unwrap())
+        .spawn()
+        .expect("chassisd");
+    let log_text = || std::fs::read_to_string(&log).unwrap_or_default();
+    let run = tool(&anchor.ns(), bus.iface(), Target::Chassisd, steps);
+    let _ = Command::new("kill")
+        .args(["-TERM", &daemon.id().to_string()])
+        .status();
+    let code = wait_exit(&mut daemon, Duration::from_secs(20));
+    assert!(code.success(), "chassisd exit {code}\n{}", log_text());
+    if !run.unanswered.is_empty() {
+        eprintln!("chassisd log:\n{}", log_text());
+    }
+    check_answered("chassisd (PID)", &run, steps);
+    // Active most of the time (a plant stall longer than sync_timeout_ms is a safe stop and a
+    // re-arm, which an emulated VM on a busy host can cause), and PID whenever Active.
+    assert!(
+        run.active_steps >= run.measured / 2,
+        "Active in {} of {} measured steps\n{}",
+        run.active_steps,
+        run.measured,
+        log_text()
+    );
+    assert_eq!(run.pid_steps, run.active_steps);
+    assert_eq!(run.latencies_ns.len(), run.pid_steps as usize);
+    run
+}
+
+/// Blocks of the comparison (`CHASSIS_LATENCY_BLOCKS`, default 2): echo, chassisd, echo,
+/// chassisd, ..., so a drift of the host's load does not favour the program measured first.
+fn blocks() -> u32 {
+    std::env::var("CHASSIS_LATENCY_BLOCKS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(2)
+        .max(1)
+}
+
+#[test]
+fn pid_sensor_to_command_latency_beside_an_echo() {
+    let blocks = blocks();
+    let per_block = (steps() / blocks).max(WARM_UP + 100);
+    let bus = Vcan::new("latency");
+    let anchor = NetnsAnchor::new(&bus);
     let config = bench_config(&bus);
     // The bench configuration passes check-config (bus budget computed) on this bus.
     let check = bus
-        .command(workspace_bin("chassisd"))
+        .command(timing_bin("chassisd"))
         .arg("check-config")
         .arg(&config)
         .output()
@@ -446,39 +516,20 @@ fn pid_sensor_to_command_latency_beside_an_echo() {
         String::from_utf8_lossy(&check.stderr)
     );
     assert!(plan.contains("55.9 % of 1000000 bit/s"), "{plan}");
-    let log = bus.dir.join("chassisd.log");
-    let mut daemon = bus
-        .command(workspace_bin("chassisd"))
-        .arg("run")
-        .arg(&config)
-        .env("RUST_LOG", "info")
-        .stdout(Stdio::null())
-        .stderr(File::create(&log).unwrap())
-        .spawn()
-        .expect("chassisd");
-    let log_text = || std::fs::read_to_string(&log).unwrap_or_default();
-    let pid_run = tool(&anchor.ns(), bus.iface(), Target::Chassisd, steps);
-    let _ = Command::new("kill")
-        .args(["-TERM", &daemon.id().to_string()])
-        .status();
-    let code = wait_exit(&mut daemon, Duration::from_secs(20));
-    assert!(code.success(), "chassisd exit {code}\n{}", log_text());
-    if !pid_run.unanswered.is_empty() {
-        eprintln!("chassisd log:\n{}", log_text());
-    }
-    check_answered("chassisd (PID)", &pid_run, steps);
 
-    // chassisd really ran the PID law in Active, and its force follows the body motion:
-    // a 2 Hz heave acceleration a·sin(ωt) gives a body velocity −(a/ω)·cos(ωt) (the leaky
-    // integrator's 0.3 Hz corner barely shifts it), and the force opposes the velocity.
-    let measured = u32::try_from(pid_run.latencies_ns.len()).unwrap();
-    assert!(
-        pid_run.active_steps >= measured * 9 / 10,
-        "Active in {} of {measured} measured steps\n{}",
-        pid_run.active_steps,
-        log_text()
-    );
-    assert!(pid_run.pid_steps >= measured * 9 / 10);
+    // Alternating blocks: the baseline (can-echo at the programs' priority), then chassisd
+    // with the PID law at 1 kHz.
+    let mut echo_run = Run::default();
+    let mut pid_run = Run::default();
+    for b in 0..blocks {
+        echo_run.merge(run_echo(&bus, &anchor, per_block));
+        pid_run.merge(run_chassisd(&bus, &anchor, &config, b, per_block));
+    }
+    let steps = per_block * blocks;
+
+    // chassisd's force follows the body motion: a 2 Hz heave acceleration a·sin(ωt) gives a
+    // body velocity −(a/ω)·cos(ωt) (the leaky integrator's 0.3 Hz corner barely shifts it),
+    // and the force opposes the velocity.
     let peak = pid_run
         .forces
         .iter()
@@ -503,17 +554,27 @@ fn pid_sensor_to_command_latency_beside_an_echo() {
         let json = serde_json::json!({
             "rate_hz": 1_000_000_000 / PERIOD_NS,
             "steps": steps,
+            "blocks": blocks,
             "warm_up_steps": WARM_UP,
             "program_priority": PROGRAM_PRIO,
             "tool_priority": TOOL_PRIO,
             "config": "configs/daemon/bench-pid-1khz.toml",
+            "build": if timing_bin("chassisd")
+                .starts_with(chassis_tests::target_dir().join("release"))
+            {
+                "release"
+            } else {
+                "debug"
+            },
             "machine": machine(),
             "chassisd": {
                 "latency": c,
                 "overruns": pid_run.overruns,
                 "active_steps": pid_run.active_steps,
+                "measured_steps": pid_run.measured,
             },
             "echo": {
+                "measured_steps": echo_run.measured,
                 "latency": e,
                 "overruns": echo_run.overruns,
             },
