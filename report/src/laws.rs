@@ -5,8 +5,9 @@ use std::path::Path;
 use chassis_can::messages::AnyMessage;
 use controllers::Controller;
 use controllers::abs::{
-    AbsInput, AbsPid, AbsPidConfig, AbsPidState, RuleAbs, RuleAbsConfig, RuleAbsState,
+    AbsInput, AbsPid, AbsPidConfig, AbsPidOutput, AbsPidState, RuleAbs, RuleAbsConfig, RuleAbsState,
 };
+use controllers::fuzzy::{FuzzySupervisor, FuzzySupervisorConfig};
 use plant::params::VehicleParams;
 use plant::scenario::{Commands, ControlLaw, SensorFrames};
 
@@ -78,36 +79,89 @@ fn abs_input(frames: &SensorFrames) -> Option<AbsInput> {
     })
 }
 
-/// Seed 000's PID slip control.
+/// Seed 000's PID slip control, alone or "integrated" (on the IT2 fuzzy braking track).
 #[derive(Debug)]
 pub struct AbsPidLaw {
     law: AbsPid,
     state: AbsPidState,
+    integrated: bool,
+    last: AbsPidOutput,
 }
 
 impl AbsPidLaw {
-    /// From a config file (`configs/controllers/abs_pid_*.toml`) and the vehicle.
+    /// From a config file (`configs/controllers/abs_pid_*.toml`) and the vehicle; the slip
+    /// target is the config's (seed 000's "ABS").
     ///
     /// # Errors
     /// Unreadable or invalid config, or a vehicle without wheels.
     pub fn new(config: &Path, vehicle: &VehicleParams) -> Result<Self, LawError> {
+        Self::build(config, None, vehicle)
+    }
+
+    /// Seed 000's "integrated ABS": the same PID, its slip target shaped by the braking
+    /// system of the IT2 fuzzy supervisor (`fuzzy`, `configs/controllers/fuzzy_*.toml`;
+    /// Table 2b) — `target = nominal − track(S − nominal, Ṡ)`.
+    ///
+    /// # Errors
+    /// Unreadable or invalid configs, or a vehicle without wheels.
+    pub fn integrated(
+        config: &Path,
+        fuzzy: &Path,
+        vehicle: &VehicleParams,
+    ) -> Result<Self, LawError> {
+        Self::build(config, Some(fuzzy), vehicle)
+    }
+
+    fn build(
+        config: &Path,
+        fuzzy: Option<&Path>,
+        vehicle: &VehicleParams,
+    ) -> Result<Self, LawError> {
         let mut c: AbsPidConfig = load(config)?;
         c.wheel_radius_m = wheel_radius(vehicle)?;
-        let law = AbsPid::new(c, None).map_err(|e| LawError::Config(e.to_string()))?;
+        let fis = match fuzzy {
+            Some(f) => {
+                let fc: FuzzySupervisorConfig = load(f)?;
+                c.fuzzy = true;
+                Some(
+                    FuzzySupervisor::new(fc)
+                        .map_err(|e| LawError::Config(format!("{}: {e}", f.display())))?
+                        .braking,
+                )
+            }
+            None => None,
+        };
+        let law = AbsPid::new(c, fis).map_err(|e| LawError::Config(e.to_string()))?;
         let state = law.new_state();
-        Ok(Self { law, state })
+        Ok(Self {
+            law,
+            state,
+            integrated: fuzzy.is_some(),
+            last: AbsPidOutput::default(),
+        })
+    }
+
+    /// The law's output of the last tick (slip, targets, fuzzy track, PID terms).
+    #[must_use]
+    pub fn last_output(&self) -> &AbsPidOutput {
+        &self.last
     }
 }
 
 impl ControlLaw for AbsPidLaw {
     fn name(&self) -> &str {
-        "ABS (PID slip control)"
+        if self.integrated {
+            "integrated ABS (PID on the fuzzy slip track)"
+        } else {
+            "ABS (PID slip control)"
+        }
     }
     fn step(&mut self, _t: f64, frames: &SensorFrames, dt: f64) -> Commands {
         let Some(input) = abs_input(frames) else {
             return Commands::default();
         };
         let out = self.law.step(&mut self.state, &input, dt);
+        self.last = out;
         Commands {
             abs_pressure_kpa: out.pressure_kpa,
             abs_modulating: out.active,
@@ -150,6 +204,59 @@ impl ControlLaw for RuleAbsLaw {
             abs_pressure_kpa: out.pressure_kpa,
             abs_modulating: [true; 4],
             ..Commands::default()
+        }
+    }
+}
+
+/// Two laws on one car: the suspension actuators and air valves from one, the brakes from the
+/// other (seed 000's configurations "suspension controller + ABS", which work side by side).
+///
+/// Per tick both laws see the same sensor frames; the commands are the suspension law's
+/// `force_n` and `valve` with the brake law's `abs_pressure_kpa` and `abs_modulating`. The
+/// plant runs its passive variant (no actuator force, valves closed) when the suspension law
+/// is passive; the brakes act either way.
+pub struct Composite {
+    name: String,
+    suspension: Box<dyn ControlLaw>,
+    brakes: Box<dyn ControlLaw>,
+}
+
+impl std::fmt::Debug for Composite {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Composite")
+            .field("name", &self.name)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Composite {
+    /// `suspension` drives forces and valves, `brakes` the ABS commands.
+    #[must_use]
+    pub fn new(suspension: Box<dyn ControlLaw>, brakes: Box<dyn ControlLaw>) -> Self {
+        let name = format!("{} + {}", suspension.name(), brakes.name());
+        Self {
+            name,
+            suspension,
+            brakes,
+        }
+    }
+}
+
+impl ControlLaw for Composite {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn is_passive(&self) -> bool {
+        self.suspension.is_passive()
+    }
+    fn step(&mut self, t: f64, frames: &SensorFrames, dt: f64) -> Commands {
+        let s = self.suspension.step(t, frames, dt);
+        let b = self.brakes.step(t, frames, dt);
+        Commands {
+            force_n: s.force_n,
+            valve: s.valve,
+            abs_pressure_kpa: b.abs_pressure_kpa,
+            abs_modulating: b.abs_modulating,
         }
     }
 }
