@@ -421,38 +421,70 @@ fn seed002_plots(list: &mut PlotList, root: &Path) -> anyhow::Result<()> {
 
 // ------------------------------------------------------------------------------ run DIR
 
-/// A tick log from the CSV that `TickLog::to_csv` writes. The static tire loads are the
-/// first row's (a run starts at static equilibrium); a corner is present when its static
-/// load is not zero.
-fn read_truth(path: &Path) -> anyhow::Result<TickLog> {
+/// The actuator ECU's per-step columns of a vecu truth log ([`plant::vecu::ECU_LOG_COLUMNS`]).
+#[derive(Debug, Default)]
+struct EcuLog {
+    /// Fallback state label per step.
+    state: Vec<String>,
+    /// Heartbeat valid per step.
+    heartbeat_ok: Vec<bool>,
+    /// Age of the force command in use per step, s.
+    command_age_s: Vec<f64>,
+}
+
+/// A tick log from the CSV that `TickLog::to_csv` writes, or vecu's `truth.csv` (the same
+/// columns, then the actuator ECU's). The static tire loads are the first row's (a run starts
+/// at static equilibrium); a corner is present when its static load is not zero.
+fn read_truth(path: &Path) -> anyhow::Result<(TickLog, Option<EcuLog>)> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut lines = text.lines();
     let header = lines.next().unwrap_or_default();
-    if header != TickLog::header() {
+    let plant_header = TickLog::header();
+    let ecu_header = format!("{plant_header},{}", plant::vecu::ECU_LOG_COLUMNS.join(","));
+    let with_ecu = if header == ecu_header {
+        true
+    } else if header == plant_header {
+        false
+    } else {
         bail!(
             "{}: not a tick log (the header differs from the plant's)",
             path.display()
         );
-    }
+    };
     let width = LOG_COLUMNS.len() + 4 * LOG_CORNER_COLUMNS.len();
+    let expected = width
+        + if with_ecu {
+            plant::vecu::ECU_LOG_COLUMNS.len()
+        } else {
+            0
+        };
     let mut rows = Vec::new();
+    let mut ecu = EcuLog::default();
     for (k, line) in lines.enumerate() {
         if line.is_empty() {
             continue;
         }
-        let row: Vec<f64> = line
-            .split(',')
-            .map(str::parse)
-            .collect::<Result<_, _>>()
-            .with_context(|| format!("{} line {}", path.display(), k + 2))?;
-        if row.len() != width {
+        let fields: Vec<&str> = line.split(',').collect();
+        if fields.len() != expected {
             bail!(
-                "{} line {}: {} values, expected {width}",
+                "{} line {}: {} values, expected {expected}",
                 path.display(),
                 k + 2,
-                row.len()
+                fields.len()
             );
+        }
+        let bad = || format!("{} line {}", path.display(), k + 2);
+        let row: Vec<f64> = fields[..width]
+            .iter()
+            .map(|x| x.parse())
+            .collect::<Result<_, _>>()
+            .with_context(bad)?;
+        if with_ecu {
+            let e = &fields[width..];
+            ecu.state.push(e[0].to_string());
+            ecu.heartbeat_ok.push(e[1] == "1");
+            ecu.command_age_s.push(e[5].parse().with_context(bad)?);
         }
         rows.push(row);
     }
@@ -468,7 +500,58 @@ fn read_truth(path: &Path) -> anyhow::Result<TickLog> {
         log.static_tire_force_n[c] = f;
         log.corner_used[c] = f != 0.0;
     }
-    Ok(log)
+    Ok((log, with_ecu.then_some(ecu)))
+}
+
+/// The actuator ECU section of a run summary.
+fn ecu_section(e: &EcuLog, dt: f64) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let n = e.state.len().max(1);
+    let _ = writeln!(
+        s,
+        "## Actuator ECU\n\n| state | steps | time (s) |\n|---|---|---|"
+    );
+    let mut states: Vec<&str> = Vec::new();
+    for x in &e.state {
+        if !states.contains(&x.as_str()) {
+            states.push(x);
+        }
+    }
+    for st in states {
+        let k = e.state.iter().filter(|x| *x == st).count();
+        #[allow(clippy::cast_precision_loss)]
+        let t = k as f64 * dt;
+        let _ = writeln!(s, "| {st} | {k} | {} |", braking::fmt_num(t));
+    }
+    let ok = e.heartbeat_ok.iter().filter(|x| **x).count();
+    let mut ages: Vec<f64> = e
+        .command_age_s
+        .iter()
+        .copied()
+        .filter(|x| x.is_finite())
+        .collect();
+    ages.sort_by(f64::total_cmp);
+    let pct = |q: f64| {
+        #[allow(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            clippy::cast_precision_loss
+        )]
+        ages.get(((ages.len().saturating_sub(1)) as f64 * q).round() as usize)
+            .map_or("—".to_string(), |a| braking::fmt_num(a * 1000.0))
+    };
+    #[allow(clippy::cast_precision_loss)]
+    let share = 100.0 * ok as f64 / n as f64;
+    let _ = writeln!(
+        s,
+        "\nHeartbeat valid in {} % of the steps; force-command age p50 {} ms, p99 {} ms, max {} ms.\n",
+        braking::fmt_num(share),
+        pct(0.5),
+        pct(0.99),
+        pct(1.0)
+    );
+    s
 }
 
 fn metric(v: &serde_json::Value, path: &[&str]) -> Option<f64> {
@@ -481,7 +564,7 @@ fn metric(v: &serde_json::Value, path: &[&str]) -> Option<f64> {
 
 fn run_dir(dir: &Path, svg: bool) -> anyhow::Result<()> {
     use std::fmt::Write as _;
-    let log = read_truth(&dir.join("truth.csv"))?;
+    let (log, ecu) = read_truth(&dir.join("truth.csv"))?;
     let metrics: Option<serde_json::Value> = match std::fs::read_to_string(dir.join("metrics.json"))
     {
         Ok(t) => Some(serde_json::from_str(&t).context("metrics.json")?),
@@ -591,6 +674,9 @@ fn run_dir(dir: &Path, svg: bool) -> anyhow::Result<()> {
                 "No `metrics.json` (the run did not complete); plots from the tick log only.\n"
             );
         }
+    }
+    if let Some(e) = &ecu {
+        s.push_str(&ecu_section(e, dt));
     }
     plots::ensure_font()?;
     let mut list = PlotList {
