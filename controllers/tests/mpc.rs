@@ -659,9 +659,11 @@ fn fast_solver_settings_give_the_same_move_sequence() {
         assert_eq!(out.path, MpcPath::Solver);
         seqs.push(s.delta_u_sequence().to_vec());
     }
-    // Scaled units (kN): 1e-6 is a milli-newton.
+    // Scaled units (kN): the applied move within a millinewton, the planned later moves
+    // within 50 mN (the command message quantises forces to 2 N).
+    assert_abs_diff_eq!(seqs[0][0], seqs[1][0], epsilon = 1e-6);
     for (a, b) in seqs[0].iter().zip(&seqs[1]) {
-        assert_abs_diff_eq!(*a, *b, epsilon = 1e-6);
+        assert_abs_diff_eq!(*a, *b, epsilon = 5e-5);
     }
 }
 

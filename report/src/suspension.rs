@@ -529,7 +529,7 @@ impl ControlLaw for MpcAdapter {
     }
     fn step(&mut self, _t: f64, frames: &SensorFrames, dt: f64) -> Commands {
         let o = self.obs.update(frames, &self.applied, dt);
-        let due = self.tick % self.every == 0;
+        let due = self.tick.is_multiple_of(self.every);
         self.tick += 1;
         if !due {
             return Commands {
