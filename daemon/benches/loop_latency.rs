@@ -17,7 +17,9 @@
 //! `cyclictest`). Environment: `CHASSISD_BENCH_SECS` per round (default 10),
 //! `CHASSISD_BENCH_ROUNDS` (default 3), `CHASSISD_BENCH_RATE_HZ` (default 500),
 //! `CHASSISD_BENCH_PRIO` (default 80), `CHASSISD_BENCH_CONTROL` (default 1: one control round;
-//! 0: none).
+//! 0: none), `CHASSISD_BENCH_ALONE=1` (the loop without cyclictest beside it),
+//! `CHASSISD_BENCH_BARE=1` (diagnostic: the runner's clock and thread set-up with no tick
+//! between the sleeps).
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -26,7 +28,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use chassisd::Config;
-use chassisd::clock::MonotonicClock;
+use chassisd::clock::{Clock, MonotonicClock};
 use chassisd::config::RealtimeConfig;
 use chassisd::engine::{Engine, Sink};
 use chassisd::io::SimTransport;
@@ -174,11 +176,18 @@ fn round(secs: u64, rate: u64, prio: u64, rt: RealtimeConfig) -> (serde_json::Va
     let interval_us = 1_000_000 / rate;
     let loops = secs * rate;
     let cfg = config(rate);
-    let cyclic = cyclictest(prio, interval_us, loops);
+    // CHASSISD_BENCH_ALONE=1: the loop without cyclictest beside it (to separate the two
+    // measurements' interaction from the loop's own latency).
+    let cyclic = if env_u64("CHASSISD_BENCH_ALONE", 0) == 0 {
+        cyclictest(prio, interval_us, loops)
+    } else {
+        Err(std::io::Error::other("not run"))
+    };
     let stop = Arc::new(AtomicBool::new(false));
     let stop2 = Arc::clone(&stop);
     #[allow(clippy::cast_possible_truncation)]
     let capacity = (loops + rate) as usize;
+    let period_ns = 1_000_000_000 / rate;
     let loop_thread = std::thread::spawn(move || {
         let report = apply_realtime(&rt);
         let mut engine = Engine::new(&cfg).expect("engine");
@@ -193,7 +202,20 @@ fn round(secs: u64, rate: u64, prio: u64, rt: RealtimeConfig) -> (serde_json::Va
             stop: stop2,
             sync_timeout_ns: 20_000_000,
         };
-        run_monotonic(&mut engine, &mut transport, &MonotonicClock, &mut io);
+        if env_u64("CHASSISD_BENCH_BARE", 0) == 0 {
+            run_monotonic(&mut engine, &mut transport, &MonotonicClock, &mut io);
+        } else {
+            // Diagnostic: the same clock and thread set-up with no tick in between, to tell
+            // the wake-up path from the effect of the tick's work on it.
+            let clock = MonotonicClock;
+            let mut next = clock.now_ns() + period_ns;
+            while !io.stop.load(Ordering::Acquire) && io.sink.wakes.len() < capacity {
+                clock.sleep_until(next);
+                let start = clock.now_ns();
+                io.sink.wakes.push(start.saturating_sub(next));
+                next += period_ns;
+            }
+        }
         (report, engine.snapshot(), io.sink.wakes)
     });
     std::thread::sleep(Duration::from_secs(secs));
