@@ -157,3 +157,34 @@ fn print_tables() {
         show(&t);
     }
 }
+
+#[test]
+fn full_car_mpc_in_the_loop_keeps_force_and_travel_within_the_limits() {
+    // Seed 002's method on seed 001's full car (configs/controllers/mpc_full_car_loop.toml) over
+    // seed 001's bump, through the bus-side observer.
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let s = plant::scenario::Scenario::load(root.join("configs/scenarios/seed001_full_bump.toml"))
+        .unwrap();
+    let cfg = root.join("configs/controllers/mpc_full_car_loop.toml");
+    let mut law = report::suspension::build_law("mpc", Some(&cfg), &s).unwrap();
+    let m = plant::scenario::run(&s, law.as_mut()).unwrap().metrics;
+    let mut passive = report::suspension::build_law("passive", None, &s).unwrap();
+    let p = plant::scenario::run(&s, passive.as_mut()).unwrap().metrics;
+    let worst = |m: &plant::scenario::RunMetrics, f: fn(&plant::scenario::CornerMetrics) -> f64| {
+        m.corners.iter().map(f).fold(0.0, f64::max)
+    };
+    println!(
+        "full-car MPC on seed 001's bump: peak heave acceleration {:.3} m/s² (passive {:.3}), \
+         peak travel {:.4} m (passive {:.4}), peak force {:.0} N, tire-load ratio {:.3} (passive {:.3})",
+        m.ride.peak_accel_mps2,
+        p.ride.peak_accel_mps2,
+        worst(&m, |c| c.travel_peak_m),
+        worst(&p, |c| c.travel_peak_m),
+        worst(&m, |c| c.force_peak_n),
+        worst(&m, |c| c.tire_load_ratio),
+        worst(&p, |c| c.tire_load_ratio)
+    );
+    let c = m.constraints.unwrap();
+    assert!(c.force_ok && c.travel_ok, "{c:?}");
+    assert!(worst(&m, |c| c.force_peak_n) <= 5000.0 + 2.0);
+}
