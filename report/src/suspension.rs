@@ -589,13 +589,15 @@ impl ControlLaw for BsmcAdapter {
 
 /// Builds a suspension law for `scenario`'s vehicle from its configuration file.
 ///
-/// Names ([`law_names`]): `passive` (no file); `pid` (a PID loop file,
-/// `pid_seed003_loop.toml` or `pid_seed004_loop.toml`; quarter cars); `skyhook`,
+/// Names ([`law_names`]): `passive` (no file); `pid` (a PID loop file `pid_seed00N_loop.toml`:
+/// one PID per actuated corner); `skyhook`,
 /// `groundhook`, `hybrid` (a skyhook file; the name only labels the law, the file's
 /// `c_sky`/`c_ground`/`alpha` define it); `lqr` (quarter cars: `lqr_quarter_car*.toml`; full
-/// car: `lqr_full_car.toml`); `mpc` (quarter cars: `mpc_seed002_quarter_car.toml`; full car:
-/// `mpc_full_car.toml`); `bsmc` (seed 001's quarter, half and full car). Laws designed on a
-/// model are designed for the scenario's loop period.
+/// car: `lqr_full_car.toml`); `mpc` (quarter cars: `mpc_seed002_*.toml`; full car:
+/// `mpc_full_car*.toml`; an optional top-level `sample_time_s` sets the MPC's own period and
+/// `extra_outputs` adds tracked outputs, see [`ExtraOutput`]); `bsmc` (seed 001's quarter,
+/// half and full car). Laws designed on a model are designed for the scenario's loop period
+/// (the MPC: for its own period).
 ///
 /// # Errors
 /// Unknown name, missing or invalid file, or a vehicle the law does not apply to.
