@@ -182,11 +182,11 @@ pub struct Files {
 }
 
 impl Files {
-    /// The files under `root`.
+    /// The files under `root` (made absolute when it exists).
     #[must_use]
     pub fn new(root: &Path) -> Self {
         Self {
-            root: root.to_path_buf(),
+            root: root.canonicalize().unwrap_or_else(|_| root.to_path_buf()),
         }
     }
     /// The braking scenario of a surface.
@@ -208,16 +208,11 @@ impl Files {
         self.root
             .join("configs/controllers/fuzzy_supervisor_seed000.toml")
     }
-    /// The NN-predictive controller on the fuzzy desired track.
+    /// The NN-predictive controller on the fuzzy desired track (the fixed-track variant is
+    /// this file with its reference replaced, see [`nn_law`]).
     #[must_use]
-    pub fn nn_fuzzy_track(&self) -> PathBuf {
+    pub fn nn(&self) -> PathBuf {
         self.root.join("configs/controllers/nnpc_seed000.toml")
-    }
-    /// The NN-predictive controller on a fixed desired deflection.
-    #[must_use]
-    pub fn nn_fixed_track(&self) -> PathBuf {
-        self.root
-            .join("configs/controllers/nnpc_seed000_fixed_track.toml")
     }
     /// The published figures.
     #[must_use]
@@ -370,6 +365,60 @@ pub fn scenario(files: &Files, c: &Configuration, s: SurfaceName) -> Result<Scen
     Ok(sc)
 }
 
+/// The NN-predictive air-suspension law of a suspension kind: the controller file
+/// (`configs/controllers/nnpc_seed000.toml`, on the fuzzy desired track) as it is for
+/// [`SuspensionKind::NnFuzzyTrack`]; for [`SuspensionKind::NnFixedTrack`] the same file,
+/// network and optimiser with the reference replaced by a constant 0 m (the design ride
+/// height, the zero of the ride-height sensor) — seed 000's NN-predictive control "without
+/// tuning desired signal". The variant is written to a temporary file for the loader and
+/// removed again.
+///
+/// # Errors
+/// The controller file or its weights cannot be read or are invalid; `Passive` has no NN.
+pub fn nn_law(files: &Files, kind: SuspensionKind, sc: &Scenario) -> Result<NnAirLaw, Error> {
+    let path = files.nn();
+    match kind {
+        SuspensionKind::NnFuzzyTrack => Ok(NnAirLaw::from_config(&path, sc)?),
+        SuspensionKind::NnFixedTrack => {
+            static SERIAL: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+            let law_err =
+                |e: String| Error::Law(LawError::Config(format!("{}: {e}", path.display())));
+            let text = std::fs::read_to_string(&path).map_err(|e| law_err(e.to_string()))?;
+            let mut t: toml::Table = toml::from_str(&text).map_err(|e| law_err(e.to_string()))?;
+            let base = path.parent().unwrap_or(Path::new("."));
+            let weights = t
+                .get("weights")
+                .and_then(toml::Value::as_str)
+                .ok_or_else(|| law_err("weights: missing".into()))?;
+            let weights = base.join(weights).display().to_string();
+            t.insert("weights".into(), toml::Value::String(weights));
+            let mut reference = toml::Table::new();
+            reference.insert("constant_m".into(), toml::Value::Float(0.0));
+            t.insert("reference".into(), toml::Value::Table(reference));
+            let n = SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let tmp = std::env::temp_dir().join(format!(
+                "chassis-report-nnpc-fixed-{}-{n}.toml",
+                std::process::id()
+            ));
+            std::fs::write(
+                &tmp,
+                toml::to_string(&t).map_err(|e| law_err(e.to_string()))?,
+            )
+            .map_err(|e| law_err(e.to_string()))?;
+            let law = NnAirLaw::from_config(&tmp, sc);
+            let _ = std::fs::remove_file(&tmp);
+            law.map_err(|e| law_err(e.to_string()))
+        }
+        SuspensionKind::Passive => Err(law_err_passive()),
+    }
+}
+
+fn law_err_passive() -> Error {
+    Error::Law(LawError::Config(
+        "the passive suspension has no NN-predictive law".into(),
+    ))
+}
+
 /// The control law of a configuration for a scenario.
 ///
 /// # Errors
@@ -377,11 +426,8 @@ pub fn scenario(files: &Files, c: &Configuration, s: SurfaceName) -> Result<Scen
 pub fn law(files: &Files, c: &Configuration, sc: &Scenario) -> Result<Box<dyn ControlLaw>, Error> {
     let suspension: Box<dyn ControlLaw> = match c.suspension {
         SuspensionKind::Passive => Box::new(plant::scenario::Passive),
-        SuspensionKind::NnFixedTrack => {
-            Box::new(NnAirLaw::from_config(&files.nn_fixed_track(), sc)?)
-        }
-        SuspensionKind::NnFuzzyTrack => {
-            Box::new(NnAirLaw::from_config(&files.nn_fuzzy_track(), sc)?)
+        k @ (SuspensionKind::NnFixedTrack | SuspensionKind::NnFuzzyTrack) => {
+            Box::new(nn_law(files, k, sc)?)
         }
     };
     let brakes: Option<Box<dyn ControlLaw>> = match c.brakes {

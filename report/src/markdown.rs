@@ -286,7 +286,10 @@ pub fn compute(root: &Path) -> Result<(Results, Vec<KeptRun>), crate::braking::E
 /// A message with the repository root taken out of the paths it names.
 #[must_use]
 pub fn relative(message: &str, root: &Path) -> String {
-    let r = root.display().to_string();
+    let Ok(abs) = root.canonicalize() else {
+        return message.to_string();
+    };
+    let r = abs.display().to_string();
     message.replace(&format!("{r}/"), "").replace(&r, ".")
 }
 

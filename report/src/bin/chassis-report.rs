@@ -23,7 +23,6 @@ use plant::scenario::{
 use rayon::prelude::*;
 use report::braking::{self, KeptRun, SuspensionKind, short_label};
 use report::markdown::{self, PlotRef};
-use report::nn::NnAirLaw;
 use report::plots::{self, BrakingTrace, Series, StopBar};
 
 #[derive(Debug, Parser)]
@@ -295,10 +294,7 @@ fn random_road_plots(list: &mut PlotList, files: &braking::Files) -> anyhow::Res
             s.file.conventional_springs = *conventional;
             let law: Result<Box<dyn ControlLaw>, String> = match kind {
                 SuspensionKind::Passive => Ok(Box::new(Passive)),
-                SuspensionKind::NnFixedTrack => NnAirLaw::from_config(&files.nn_fixed_track(), &s)
-                    .map(|l| Box::new(l) as Box<dyn ControlLaw>)
-                    .map_err(|e| e.to_string()),
-                SuspensionKind::NnFuzzyTrack => NnAirLaw::from_config(&files.nn_fuzzy_track(), &s)
+                k => braking::nn_law(files, *k, &s)
                     .map(|l| Box::new(l) as Box<dyn ControlLaw>)
                     .map_err(|e| e.to_string()),
             };
