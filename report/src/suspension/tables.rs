@@ -317,7 +317,7 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
             }
         }
     }
-    notes.push("Seed 002 does not reproduce its car's parameters: the linear quarter car of seed 004 (configs/vehicles/seed004_audi_a8.toml) stands in; its random road is unspecified (ISO 8608 class D at 20 m/s here). Absolute figures therefore differ; the ranking is the comparison.".into());
+    notes.push("Seed 002 does not reproduce its car's parameters: the Lin-Kanellakopoulos benchmark quarter car (configs/vehicles/seed002_quarter.toml) stands in; its random road is unspecified (ISO 8608 class D at 20 m/s here). Absolute figures therefore differ; the ranking is the comparison. The MPC runs at a 10 ms period and also tracks the body velocity and the travel (configs/controllers/mpc_seed002_table1.toml); its peak on the ideal step and the rough road is its full-force reaction, within one MPC period, to the tire-deflection jump it measures.".into());
     notes.push("Comfort: ours is the ISO 2631-1 band of the Wk-weighted RMS (its own column); the seed's words (good / mean / bad / very bad) are its own scale.".into());
     Ok(SeedTable {
         title: "Seed 002 Table 1: passive vs PID vs MPC, quarter car".into(),
