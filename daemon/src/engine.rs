@@ -739,6 +739,7 @@ impl Engine {
             }
             _ => {
                 // Outputs off: the stateful laws start afresh when the mode allows them again.
+                self.suspension.reset();
                 self.abs_state = self.abs.new_state();
                 self.valve_state = self.valves.new_state();
                 (self.gate.safe(), SuspController::Passive)
