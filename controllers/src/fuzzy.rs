@@ -27,8 +27,9 @@
 //! * Suspension: `track` is the desired suspension deflection (m) that the suspension
 //!   controller (MPC, PID, NN-predictive) tracks at that corner.
 //! * ABS: the first input is the slip deviation `S − S_target` and the second the slip rate
-//!   `Ṡ`; `track` is an offset subtracted from the slip target, so a slip above target and
-//!   rising lowers the target further and the PID releases pressure earlier (see
+//!   `Ṡ`; `track` is an offset subtracted from the slip target (the nominal one: fixed, or
+//!   scheduled on the identified surface, [`crate::abs::SlipSchedule`]), so a slip above
+//!   target and rising lowers the target further and the PID releases pressure earlier (see
 //!   [`crate::abs::AbsPidConfig::fuzzy`]).
 
 use serde::{Deserialize, Serialize};

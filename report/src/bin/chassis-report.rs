@@ -234,16 +234,28 @@ fn seed000_plots(list: &mut PlotList, runs: &[KeptRun], root: &Path) -> anyhow::
             list.add(title, plots::braking(&list.stem(name), title, &trace))?;
         }
     }
-    // Brake pressure at the front-left wheel on dry asphalt, every ABS configuration.
-    let series: Vec<Series> = braking::TABLE5
+    // Brake pressure at the front-left wheel on dry asphalt, every ABS configuration, up to
+    // half a second after the last stop.
+    let dry: Vec<&KeptRun> = braking::TABLE5
         .iter()
         .filter_map(|c| find(runs, c.key, SurfaceName::DryAsphalt))
+        .collect();
+    let until = dry
+        .iter()
+        .filter_map(|r| r.result.metrics.braking.as_ref())
+        .map(|b| b.stopping_time_s)
+        .fold(0.0, f64::max)
+        + 0.5;
+    let series: Vec<Series> = dry
+        .iter()
         .map(|r| {
             let log = &r.result.log;
+            let t = log.column(0);
+            let n = t.iter().take_while(|x| **x <= until).count();
             Series::new(
                 r.configuration.label,
-                log.column(0),
-                log.corner_column("brake_pressure_kpa", 0)
+                t[..n].to_vec(),
+                log.corner_column("brake_pressure_kpa", 0)[..n]
                     .iter()
                     .map(|p| p / 1000.0)
                     .collect(),
