@@ -131,6 +131,11 @@ pub struct RoadConfig {
     /// Amplitude factor of the right track (FR, RR), dimensionless. Default 1.
     #[serde(default = "unit_gain")]
     pub right_gain: f64,
+    /// Flat lead-in, m: the profile is blended in with a raised cosine over the first
+    /// `lead_in_m` of travel and is flat before (where the rear wheels start), so a car that
+    /// starts at rest on level ground meets the profile gradually. Default 0 (none).
+    #[serde(default)]
+    pub lead_in_m: f64,
     /// The profile shape.
     pub profile: Profile,
 }
@@ -410,6 +415,7 @@ impl RoadConfig {
         positive("speed", self.speed.mps())?;
         non_negative("left_gain", self.left_gain)?;
         non_negative("right_gain", self.right_gain)?;
+        non_negative("lead_in_m", self.lead_in_m)?;
         validate_profile(&self.profile)
     }
 }
@@ -631,6 +637,7 @@ pub struct Road {
     right_gain: f64,
     speed_mps: f64,
     wheelbase_m: f64,
+    lead_in: Option<Window>,
 }
 
 impl Road {
@@ -652,6 +659,11 @@ impl Road {
             right_gain: config.right_gain,
             speed_mps,
             wheelbase_m,
+            lead_in: (config.lead_in_m > 0.0).then_some(Window {
+                from_m: 0.0,
+                to_m: f64::INFINITY,
+                taper_m: config.lead_in_m,
+            }),
         })
     }
 
@@ -682,7 +694,12 @@ impl Road {
         } else {
             (&self.left, self.left_gain)
         };
-        let (z, dz_ds) = track.eval(s, self.speed_mps);
+        let (mut z, mut dz_ds) = track.eval(s, self.speed_mps);
+        if let Some(w) = &self.lead_in {
+            let (k, dk) = w.weight(s);
+            dz_ds = k * dz_ds + dk * z;
+            z *= k;
+        }
         RoadSample {
             z_m: gain * z,
             zdot_mps: gain * dz_ds * speed_mps,

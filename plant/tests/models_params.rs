@@ -25,6 +25,7 @@ fn every_vehicle_file_loads_and_validates() {
         ("seed001_full.toml", "full_nonlinear"),
         ("seed001_half.toml", "half_nonlinear"),
         ("seed001_quarter.toml", "quarter_nonlinear"),
+        ("seed002_quarter.toml", "quarter_linear"),
         ("seed003_hydraulic.toml", "quarter_hydraulic"),
         ("seed004_audi_a8.toml", "quarter_linear"),
     ];

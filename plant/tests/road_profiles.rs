@@ -600,3 +600,40 @@ fn sequence_validation_names_the_segment_and_parameter() {
         "profile.segments"
     );
 }
+
+#[test]
+fn lead_in_starts_the_road_flat_and_then_is_the_profile() {
+    let with = load("iso8608_class_c.toml");
+    assert!(with.lead_in_m > 0.0);
+    let mut without = with.clone();
+    without.lead_in_m = 0.0;
+    let (a, b) = (
+        Road::new(&with, WHEELBASE_M, 3).unwrap(),
+        Road::new(&without, WHEELBASE_M, 3).unwrap(),
+    );
+    let v = with.speed.mps();
+    // At rest on level ground: every wheel at height 0 and still at t = 0.
+    for w in Wheel::ALL {
+        assert_eq!(a.at(w, 0.0), RoadSample::default(), "{w:?}");
+        assert!(b.at(Wheel::FrontLeft, 0.0).z_m.abs() > 0.0 || w != Wheel::FrontLeft);
+    }
+    // Past the lead-in the road is the profile itself.
+    for k in 0..200 {
+        let s = with.lead_in_m + 0.37 * f64::from(k);
+        for w in Wheel::ALL {
+            assert_eq!(
+                a.at_distance(w, s + WHEELBASE_M, v),
+                b.at_distance(w, s + WHEELBASE_M, v)
+            );
+        }
+    }
+    // Inside it, height and slope stay consistent (dz/dt = slope × speed).
+    for s in [1.013, 4.507, 8.991] {
+        let h = 1e-6;
+        let z = |x: f64| a.at_distance(Wheel::FrontLeft, x, v).z_m;
+        let numeric = (z(s + h) - z(s - h)) / (2.0 * h) * v;
+        let analytic = a.at_distance(Wheel::FrontLeft, s, v).zdot_mps;
+        assert_abs_diff_eq!(analytic, numeric, epsilon = 1e-4 * (1.0 + numeric.abs()));
+        assert!(z(s).abs() <= b.at_distance(Wheel::FrontLeft, s, v).z_m.abs() + 1e-15);
+    }
+}
