@@ -76,6 +76,7 @@ fn seed_config() -> NnpcConfig {
         iterations: 10,
         backtrack_factor: 0.5,
         max_backtracks: 10,
+        tolerance: 1e-4,
         u_min: -1.0,
         u_max: 1.0,
     }
@@ -364,7 +365,7 @@ fn configuration_errors_name_the_parameter() {
     let ok = seed_config();
     assert!(Nnpc::new(ok, m()).is_ok());
     type Edit = fn(&mut NnpcConfig);
-    let cases: [(Edit, NnpcConfigError); 9] = [
+    let cases: [(Edit, NnpcConfigError); 10] = [
         (|c| c.cost_horizon = 0, NnpcConfigError::CostHorizon),
         (
             |c| c.cost_horizon_start = 91,
@@ -383,6 +384,7 @@ fn configuration_errors_name_the_parameter() {
         ),
         (|c| c.max_backtracks = 0, NnpcConfigError::MaxBacktracks),
         (|c| c.u_min = 2.0, NnpcConfigError::InputBounds),
+        (|c| c.tolerance = 1.0, NnpcConfigError::Tolerance),
     ];
     for (f, e) in cases {
         let mut c = ok;
@@ -444,6 +446,19 @@ fn levenberg_marquardt_recovers_a_known_network() {
     );
     assert!(r.validation_nmse < 1e-6, "{}", r.validation_nmse);
     assert!(r.validation_nmse < 1e-3 * r.persistence_validation_nmse);
+    // The multi-step stage (own outputs fed back over 5 samples) keeps the fit: its gradient
+    // runs through the recursion, so an error there would stall LM well above this.
+    let multi = LmConfig {
+        prediction_steps: 5,
+        ..cfg
+    };
+    let r5 = train(&seqs, &multi).unwrap();
+    println!(
+        "5-step: training {:.2e} validation {:.2e} persistence {:.2e} epochs {} {:?}",
+        r5.training_nmse, r5.validation_nmse, r5.persistence_validation_nmse, r5.epochs, r5.stop
+    );
+    assert!(r5.validation_nmse < 1e-6, "{}", r5.validation_nmse);
+    assert!(r5.validation_nmse < 1e-3 * r5.persistence_validation_nmse);
     // Bad settings are named.
     let bad = LmConfig {
         validation_fraction: 0.0,

@@ -82,6 +82,9 @@ pub struct ExcitationConfig {
     pub levelling_gain_per_m: f64,
     /// Time constant of the deflection filter of that feedback, s.
     pub levelling_filter_s: f64,
+    /// The feedback's target deflection is redrawn uniformly in `±target_range_m` every
+    /// `envelope_period_s`, so the data cover compression and extension, m.
+    pub target_range_m: f64,
 }
 
 /// The NN-predictive controller file (`configs/controllers/nnpc_*.toml`).
@@ -133,7 +136,9 @@ pub fn load_controller_file(path: &Path) -> Result<NnControllerFile, LawError> {
         && e.levelling_gain_per_m.is_finite()
         && e.levelling_gain_per_m >= 0.0
         && e.levelling_filter_s.is_finite()
-        && e.levelling_filter_s >= 0.0;
+        && e.levelling_filter_s >= 0.0
+        && e.target_range_m.is_finite()
+        && e.target_range_m >= 0.0;
     if !ok {
         return Err(cfg_err(
             path,
@@ -354,6 +359,7 @@ struct Exciter {
     rng: SplitMix64,
     level: f64,
     amplitude: f64,
+    target: f64,
     next_level_s: f64,
     next_envelope_s: f64,
     filtered: f64,
@@ -366,6 +372,7 @@ impl Exciter {
             rng: SplitMix64::new(seed),
             level: 0.0,
             amplitude: 0.0,
+            target: 0.0,
             next_level_s: 0.0,
             next_envelope_s: 0.0,
             filtered: 0.0,
@@ -376,6 +383,7 @@ impl Exciter {
     fn command(&mut self, e: &ExcitationConfig, t: f64, d: f64, dt: f64) -> f64 {
         if t + 1e-12 >= self.next_envelope_s {
             self.amplitude = self.rng.range(e.amplitude_min, e.amplitude_max);
+            self.target = self.rng.range(-e.target_range_m, e.target_range_m);
             self.next_envelope_s += e.envelope_period_s;
         }
         if t + 1e-12 >= self.next_level_s {
@@ -393,7 +401,8 @@ impl Exciter {
             self.filtered = d;
             self.primed = true;
         }
-        (self.amplitude * self.level - e.levelling_gain_per_m * self.filtered).clamp(-1.0, 1.0)
+        (self.amplitude * self.level - e.levelling_gain_per_m * (self.filtered - self.target))
+            .clamp(-1.0, 1.0)
     }
 }
 

@@ -7,16 +7,22 @@
 //! `δ = −(JᵀJ + μ·I)⁻¹·Jᵀe`; the step is kept if it lowers the training error (then
 //! `μ ← μ·μ_dec`), else `μ ← μ·μ_inc` and it is retried.
 //!
+//! Optionally (`prediction_steps` H > 1, a documented addition: the optimiser uses the model
+//! over 90 steps, and one-step training at a 10 ms period mostly learns persistence) the
+//! one-step weights are refined by the same LM on the H-step recursive prediction error over
+//! windows of H samples, own predictions fed back; the Jacobian then runs through the
+//! recursion, `dŷ_j/dθ = ∂f/∂θ + Σ_l ∂f/∂y_l·dŷ_(j−1−l)/dθ`.
+//!
 //! Stop rules (`trainlm`'s): the epoch limit, the error goal, the gradient norm below
 //! `min_gradient`, `μ` above `mu_max`, or the validation error not improving for
 //! `max_validation_failures` epochs in a row (early stopping: the weights of the best
 //! validation epoch are returned).
 //!
 //! Data split (documented choice): the validation set is the last `validation_fraction` of
-//! the rows in time order (a contiguous block, not a random draw, so validation is an honest
-//! out-of-sample test of a time series). Errors are normalised MSE: MSE of the scaled target
-//! divided by the variance of that set's scaled target (1 = no better than predicting the
-//! mean).
+//! the windows in time order (a contiguous block, not a random draw, so validation is an
+//! honest out-of-sample test of a time series). Errors are normalised MSE: MSE of the scaled
+//! H-step predictions divided by the variance of that set's scaled targets (1 = no better
+//! than predicting the mean).
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -473,8 +479,8 @@ pub fn train(seqs: &[Sequence], c: &LmConfig) -> Result<TrainResult, LmError> {
     let (ny, nu) = (c.output_delays, c.input_delays);
     let n = ny + nu;
     let n_params = c.hidden * (n + 2) + 1;
-    // Split on one-step rows so both stages (and every horizon) validate on the same time
-    // block: the cut is a sample index per run of windows of the longest horizon.
+    // Each horizon's windows are cut at the same fraction, so both stages validate on (up to
+    // one window) the same final block of the recording.
     let split = |h: usize| -> Result<(Windows, Windows), LmError> {
         let all = Windows::build(seqs, ny, nu, h, u_range, y_range);
         let count = all.count();
@@ -643,4 +649,71 @@ fn lm_run(
         net.set_params(&best_theta);
     }
     (net, epochs, stop)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The recursive (multi-step) Jacobian against central differences of the rollout.
+    #[test]
+    fn multi_step_jacobian_matches_finite_differences() {
+        let unit = Range {
+            min: -1.0,
+            max: 1.0,
+        };
+        let mut rng = SplitMix64::new(4);
+        let (ny, nu, hidden, h) = (3, 2, 4, 6);
+        let theta: Vec<f64> = (0..hidden * (ny + nu + 2) + 1)
+            .map(|_| rng.range(-0.9, 0.9))
+            .collect();
+        let net = Narx::from_params(ny, nu, hidden, unit, unit, &theta).unwrap();
+        let seq = Sequence {
+            u: (0..40).map(|_| rng.range(-1.0, 1.0)).collect(),
+            y: (0..40).map(|_| rng.range(-1.0, 1.0)).collect(),
+        };
+        let w = Windows::build(&[seq], ny, nu, h, unit, unit);
+        let rows = w.t.len();
+        assert!(w.count() >= 5);
+        let p = net.n_params();
+        let mut jac = DMatrix::zeros(rows, p);
+        let mut e = DVector::zeros(rows);
+        w.jacobian(&net, &mut jac, &mut e);
+        let residuals = |n: &Narx| {
+            let mut phi = vec![0.0; ny + nu];
+            let mut pred = vec![0.0; h];
+            let mut out = Vec::new();
+            for i in 0..w.count() {
+                for j in 0..h {
+                    w.regressor(i, j, &pred, &mut phi);
+                    pred[j] = n.forward(&phi);
+                    out.push(pred[j] - w.t[i * h + j]);
+                }
+            }
+            out
+        };
+        let base = residuals(&net);
+        for (r, b) in base.iter().enumerate() {
+            assert!((e[r] - b).abs() < 1e-14);
+        }
+        let step = 1e-6;
+        let mut probe = net.clone();
+        for k in 0..p {
+            let mut t = theta.clone();
+            t[k] += step;
+            probe.set_params(&t);
+            let up = residuals(&probe);
+            t[k] -= 2.0 * step;
+            probe.set_params(&t);
+            let down = residuals(&probe);
+            for r in 0..rows {
+                let fd = (up[r] - down[r]) / (2.0 * step);
+                assert!(
+                    (jac[(r, k)] - fd).abs() < 1e-7 * (1.0 + fd.abs()),
+                    "row {r} param {k}: {} vs {fd}",
+                    jac[(r, k)]
+                );
+            }
+        }
+    }
 }

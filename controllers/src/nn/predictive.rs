@@ -27,8 +27,12 @@
 //! by the Armijo rule `J(u(t)) ≤ J(u) + α·∇Jᵀ(u(t) − u)` with the seed's α as the
 //! sufficient-decrease parameter (the role `alpha` has in `srchbac`). If no trial passes,
 //! the diagonally scaled gradient is searched the same way; if that fails too the plan is
-//! stationary and the iterations stop. At most `iterations` accepted steps per sample; the
-//! previous plan, shifted by one sample, is the starting point.
+//! stationary and the iterations stop. At most `iterations` accepted steps per sample (fewer
+//! once a step gains less than `tolerance` of `J`); the previous plan, shifted by one sample,
+//! is the starting point.
+//!
+//! The measurement and the reference are clipped to the model's output range before use (a
+//! network extrapolates arbitrarily outside the data it was identified on).
 //!
 //! `step` allocates nothing: every buffer is sized in [`NnpcState`] from the configuration.
 
@@ -89,6 +93,9 @@ fn default_backtrack_factor() -> f64 {
 fn default_max_backtracks() -> usize {
     10
 }
+fn default_tolerance() -> f64 {
+    1e-4
+}
 
 /// Configuration of the optimiser (Table 1a).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -113,6 +120,10 @@ pub struct NnpcConfig {
     /// Trials per line search, at most.
     #[serde(default = "default_max_backtracks")]
     pub max_backtracks: usize,
+    /// The iterations stop early once an accepted step lowers `J` by less than this share
+    /// of `J` (0: always run `iterations`).
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
     /// Lower bound of the command, physical units.
     pub u_min: f64,
     /// Upper bound of the command, physical units.
@@ -149,6 +160,9 @@ pub enum NnpcConfigError {
     /// `u_min`/`u_max`.
     #[error("nnpc.u_min/u_max: must be finite with u_min < u_max")]
     InputBounds,
+    /// `tolerance`.
+    #[error("nnpc.tolerance: must be in [0, 1)")]
+    Tolerance,
 }
 
 /// One sample's input.
@@ -177,7 +191,8 @@ pub struct NnpcOutput {
     pub iterations: u32,
     /// Line-search trials evaluated (accepted or not).
     pub trials: u32,
-    /// True if the iterations stopped before the limit because no step improved `J`.
+    /// True if the iterations stopped before the limit: no step improved `J`, or the last
+    /// one by less than `tolerance`.
     pub converged: bool,
     /// Predicted `ŷ(k+1)`, physical units (the whole track: [`NnpcState::predicted_track`]).
     pub predicted_next: f64,
@@ -278,6 +293,9 @@ impl<M: OneStepModel> Nnpc<M> {
         }
         if !(c.u_min.is_finite() && c.u_max.is_finite() && c.u_min < c.u_max) {
             return Err(E::InputBounds);
+        }
+        if !(c.tolerance >= 0.0 && c.tolerance < 1.0) {
+            return Err(E::Tolerance);
         }
         let r = model.input_range();
         Ok(Self {
@@ -576,8 +594,10 @@ impl<M: OneStepModel> Controller for Nnpc<M> {
         }
         let yr = self.model.output_range();
         let ur = self.model.input_range();
-        let y = yr.scale(input.measurement);
-        let r = yr.scale(input.reference);
+        // Outside the identified range a network extrapolates arbitrarily: measurement and
+        // reference are clipped to it.
+        let y = yr.scale(input.measurement).clamp(-1.0, 1.0);
+        let r = yr.scale(input.reference).clamp(-1.0, 1.0);
         if st.primed {
             let n = st.y_hist.len();
             st.y_hist.copy_within(..n - 1, 1);
@@ -669,10 +689,15 @@ impl<M: OneStepModel> Controller for Nnpc<M> {
             match found {
                 Some(new) => {
                     std::mem::swap(&mut st.plan, &mut st.trial);
+                    let small = cost.total - new.total <= c.tolerance * cost.total;
                     cost = new;
                     self.to_track(st);
                     iterations += 1;
                     have_sens = false;
+                    if small {
+                        converged = true;
+                        break;
+                    }
                 }
                 None => {
                     converged = true;

@@ -6,14 +6,18 @@
 //!     [--seconds 80] [--seed 0] [--config configs/controllers/nnpc_seed000.toml]
 //! chassis-nn train --data data.csv --out weights.json \
 //!     [--config configs/controllers/nnpc_seed000.toml]
+//! chassis-nn eval --scenario configs/scenarios/seed000_bump.toml \
+//!     [--config configs/controllers/nnpc_seed000.toml] [--trace trace.csv]
 //! ```
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use plant::scenario::Scenario;
-use report::nn::{Recording, load_controller_file, record, save_weights, train};
+use std::fmt::Write as _;
+
+use plant::scenario::{ControlLaw, Passive, RunMetrics, Runner, Scenario, SensorFrames, run};
+use report::nn::{NnAirLaw, Recording, load_controller_file, record, save_weights, train};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -56,6 +60,40 @@ enum Command {
         #[arg(long, default_value = "configs/controllers/nnpc_seed000.toml")]
         config: PathBuf,
     },
+    /// Run a scenario passive (conventional springs), with closed valves and with the
+    /// NN-predictive law; print the ride and travel figures.
+    Eval {
+        /// Scenario file (an air-spring car).
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Controller file.
+        #[arg(long, default_value = "configs/controllers/nnpc_seed000.toml")]
+        config: PathBuf,
+        /// Write the law's per-sample deflection, track, command and cost as CSV.
+        #[arg(long)]
+        trace: Option<PathBuf>,
+    },
+}
+
+fn print_metrics(name: &str, m: &RunMetrics) {
+    let peak: Vec<String> = m
+        .corners
+        .iter()
+        .map(|c| format!("{:.4}", c.travel_peak_m))
+        .collect();
+    let rms: Vec<String> = m
+        .corners
+        .iter()
+        .map(|c| format!("{:.4}", c.travel_rms_m))
+        .collect();
+    println!(
+        "{name:<30} {:>8.3} {:>8.3} {:>8.3}   [{}]   [{}]",
+        m.ride.peak_accel_mps2,
+        m.ride.rms_accel_mps2,
+        m.ride.weighted_rms_mps2,
+        peak.join(" "),
+        rms.join(" ")
+    );
 }
 
 fn main() -> Result<()> {
@@ -112,6 +150,61 @@ fn main() -> Result<()> {
                 .fold(0.0, f64::max);
             println!("validation NMSE (worst corner): {worst:.3e}");
             println!("{}", out.display());
+        }
+        Command::Eval {
+            scenario,
+            config,
+            trace,
+        } => {
+            let sc = Scenario::load(&scenario)?;
+            let mut conv = sc.clone();
+            conv.file.conventional_springs = true;
+            println!(
+                "{:<30} {:>8} {:>8} {:>8}   travel peak FL FR RL RR, m   travel RMS, m",
+                "", "peak a", "RMS a", "Wk RMS"
+            );
+            print_metrics(
+                "passive (conventional springs)",
+                &run(&conv, &mut Passive)?.metrics,
+            );
+            print_metrics(
+                "air springs, valves closed",
+                &run(&sc, &mut Passive)?.metrics,
+            );
+            let mut law = NnAirLaw::from_config(&config, &sc)?;
+            let mut runner = Runner::new(&sc, false)?;
+            let mut frames = SensorFrames::default();
+            let mut csv = String::from("t_s,corner,d_m,r_m,u,cost,iterations,predicted_end_m\n");
+            let ratio = (law.sample_period_s() / runner.dt()).round() as usize;
+            while !runner.done() {
+                runner.sense(&mut frames);
+                let cmd = law.step(runner.time(), &frames, runner.dt());
+                if runner.tick().is_multiple_of(ratio) {
+                    let r = law.last_reference();
+                    for (c, o) in law.last_outputs().iter().enumerate() {
+                        let d = law.predicted_track(c).first().copied().unwrap_or(0.0);
+                        let _ = writeln!(
+                            csv,
+                            "{},{},{},{},{},{},{},{}",
+                            runner.time(),
+                            c,
+                            d,
+                            r[c],
+                            o.u,
+                            o.cost,
+                            o.iterations,
+                            o.predicted_end
+                        );
+                    }
+                }
+                runner.apply(&cmd);
+                runner.advance();
+            }
+            let result = runner.finish(law.name())?;
+            print_metrics("air springs, NN predictive", &result.metrics);
+            if let Some(p) = trace {
+                std::fs::write(&p, csv).with_context(|| format!("cannot write {}", p.display()))?;
+            }
         }
     }
     Ok(())
