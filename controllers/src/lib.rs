@@ -133,6 +133,15 @@ pub enum ConfigError {
     /// Critical-gain search settings or outcome.
     #[error(transparent)]
     Tuning(#[from] tuning::TuningError),
+    /// NN-predictive optimiser configuration.
+    #[error(transparent)]
+    Nnpc(#[from] nn::NnpcConfigError),
+    /// NARX network weights.
+    #[error(transparent)]
+    Narx(#[from] nn::NarxError),
+    /// Levenberg–Marquardt training settings or data.
+    #[error(transparent)]
+    Training(#[from] nn::LmError),
 }
 
 /// True if `dt` is usable for integration (finite and positive).
