@@ -893,3 +893,116 @@ pub fn fmt_num(x: f64) -> String {
         format!("{x:.3}")
     }
 }
+
+// ------------------------------------------------------------------------------ random road
+
+/// Ride figures of one variant on seed 000's random road.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Ride {
+    /// Peak |body heave acceleration|, m/s².
+    pub peak_accel_mps2: f64,
+    /// RMS body heave acceleration, m/s².
+    pub rms_accel_mps2: f64,
+    /// ISO 2631-1 Wk-weighted RMS, m/s².
+    pub weighted_rms_mps2: f64,
+    /// Comfort band of the weighted RMS.
+    pub comfort: String,
+    /// Largest RMS suspension travel over the corners, m.
+    pub travel_rms_m: f64,
+    /// Largest dynamic/static tire-load ratio over the corners.
+    pub tire_load_ratio: f64,
+}
+
+/// One variant of the random-road comparison.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RideRow {
+    /// Label.
+    pub label: String,
+    /// The figures, or why there are none.
+    pub ours: Result<Ride, String>,
+}
+
+/// A run with its variant label.
+pub type LabelledRun = (String, RunResult);
+
+/// The random-road variants: (label, suspension, conventional springs) — the seed's passive
+/// baseline, the air springs with their valves closed, and the two NN-predictive variants.
+pub const RANDOM_ROAD_VARIANTS: [(&str, SuspensionKind, bool); 4] = [
+    ("passive (conventional)", SuspensionKind::Passive, true),
+    ("air springs, valves closed", SuspensionKind::Passive, false),
+    (
+        "controlled/tuning (NN, fixed track)",
+        SuspensionKind::NnFixedTrack,
+        false,
+    ),
+    (
+        "controlled by tuning (NN, fuzzy track)",
+        SuspensionKind::NnFuzzyTrack,
+        false,
+    ),
+];
+
+/// Seed 000 §B (Figures 11–13): the car of the bump scenario
+/// (`configs/scenarios/seed000_bump.toml`, its speed and duration) on the seed's random road
+/// (`configs/roads/seed000_random.toml`, eq 64), per variant of [`RANDOM_ROAD_VARIANTS`]. The
+/// seed shows FFT magnitudes only, so there are no published figures to compare with.
+///
+/// # Errors
+/// The scenario or road cannot be loaded, or a run fails; a law that cannot be built is
+/// reported in its row.
+pub fn random_road(files: &Files) -> Result<(Vec<RideRow>, Vec<LabelledRun>), Error> {
+    let root = &files.root;
+    let mut sc = Scenario::load(root.join("configs/scenarios/seed000_bump.toml"))?;
+    let road = root.join("configs/roads/seed000_random.toml");
+    sc.road = plant::road::RoadConfig::load(&road).map_err(|source| ScenarioError::Road {
+        path: road.clone(),
+        source,
+    })?;
+    sc.file.name = "seed 000 air-suspension full car, random road".into();
+    let results: Vec<Result<Result<RunResult, String>, Error>> = RANDOM_ROAD_VARIANTS
+        .par_iter()
+        .map(|(_, kind, conventional)| {
+            let mut s = sc.clone();
+            s.file.conventional_springs = *conventional;
+            let mut law: Box<dyn ControlLaw> = match kind {
+                SuspensionKind::Passive => Box::new(plant::scenario::Passive),
+                k => match nn_law(files, *k, &s) {
+                    Ok(l) => Box::new(l),
+                    Err(e) => {
+                        return Ok(Err(crate::markdown::relative(&e.to_string(), root)));
+                    }
+                },
+            };
+            Ok(Ok(plant::scenario::run(&s, law.as_mut())?))
+        })
+        .collect();
+    let mut rows = Vec::new();
+    let mut runs = Vec::new();
+    for ((label, _, _), r) in RANDOM_ROAD_VARIANTS.iter().zip(results) {
+        match r? {
+            Ok(run) => {
+                let m = &run.metrics;
+                let max = |f: &dyn Fn(&plant::scenario::CornerMetrics) -> f64| {
+                    m.corners.iter().map(f).fold(0.0, f64::max)
+                };
+                rows.push(RideRow {
+                    label: (*label).to_string(),
+                    ours: Ok(Ride {
+                        peak_accel_mps2: m.ride.peak_accel_mps2,
+                        rms_accel_mps2: m.ride.rms_accel_mps2,
+                        weighted_rms_mps2: m.ride.weighted_rms_mps2,
+                        comfort: m.ride.comfort.clone(),
+                        travel_rms_m: max(&|c| c.travel_rms_m),
+                        tire_load_ratio: max(&|c| c.tire_load_ratio),
+                    }),
+                });
+                runs.push(((*label).to_string(), run));
+            }
+            Err(why) => rows.push(RideRow {
+                label: (*label).to_string(),
+                ours: Err(why),
+            }),
+        }
+    }
+    Ok((rows, runs))
+}

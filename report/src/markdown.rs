@@ -10,8 +10,8 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::braking::{
-    Cell, Files, KeptRun, MAX_FLOOR_RATIO, MAX_LOCK_S, Outcome, Seed000, fmt_num, short_label,
-    surface_label,
+    Cell, Files, KeptRun, MAX_FLOOR_RATIO, MAX_LOCK_S, Outcome, RideRow, Seed000, fmt_num,
+    short_label, surface_label,
 };
 use crate::suspension::tables::{Cell as TCell, SeedTable};
 
@@ -260,8 +260,58 @@ pub fn seed_table(t: &SeedTable) -> String {
 pub struct Results {
     /// Seed 000's braking tables.
     pub seed000: Seed000,
+    /// Seed 000's car on its random road.
+    pub seed000_random_road: Vec<RideRow>,
     /// The suspension tables of seeds 001–004, or why they could not be produced.
     pub suspension: Result<Vec<SeedTable>, String>,
+}
+
+/// The runs behind [`Results`], for plots.
+#[derive(Debug)]
+pub struct Runs {
+    /// Seed 000's braking runs.
+    pub braking: Vec<KeptRun>,
+    /// Seed 000's random-road runs, by variant label.
+    pub random_road: Vec<crate::braking::LabelledRun>,
+}
+
+/// Seed 000's random-road comparison.
+#[must_use]
+pub fn random_road(rows: &[RideRow]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "## Seed 000 — ride on the random road (§B)\n\nThe car of the bump scenario at its \
+         speed on the seed's random road (eq 64, `configs/roads/seed000_random.toml`) for the scenario's duration. The seed shows \
+         only FFT magnitudes (Figures 11–13, see the plots), so there is no published figure \
+         beside ours.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| Suspension | peak body acceleration (m/s²) | RMS (m/s²) | Wk-weighted RMS (m/s²) | comfort (ISO 2631) | max RMS travel (mm) | max tire-load ratio |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for r in rows {
+        match &r.ours {
+            Ok(x) => {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {} | {} | {} | {} |",
+                    r.label,
+                    fmt_num(x.peak_accel_mps2),
+                    fmt_num(x.rms_accel_mps2),
+                    fmt_num(x.weighted_rms_mps2),
+                    x.comfort,
+                    fmt_num(x.travel_rms_m * 1000.0),
+                    fmt_num(x.tire_load_ratio)
+                );
+            }
+            Err(why) => {
+                let _ = writeln!(s, "| {} | {NOT_AVAILABLE}: {why} | | | | | |", r.label);
+            }
+        }
+    }
+    s
 }
 
 /// Runs every seed table in-process (seed 000's braking tables and the suspension tables of
@@ -270,16 +320,22 @@ pub struct Results {
 /// # Errors
 /// Seed 000's tables cannot be produced (a failure of the suspension tables is reported in
 /// [`Results::suspension`] instead).
-pub fn compute(root: &Path) -> Result<(Results, Vec<KeptRun>), crate::braking::Error> {
-    let (seed000, runs) = crate::braking::seed000_with_runs(&Files::new(root))?;
+pub fn compute(root: &Path) -> Result<(Results, Runs), crate::braking::Error> {
+    let files = Files::new(root);
+    let (seed000, braking) = crate::braking::seed000_with_runs(&files)?;
+    let (seed000_random_road, random_road) = crate::braking::random_road(&files)?;
     let suspension = crate::suspension::tables::all(&crate::suspension::tables::Configs::new(root))
         .map_err(|e| relative(&e.to_string(), root));
     Ok((
         Results {
             seed000,
+            seed000_random_road,
             suspension,
         },
-        runs,
+        Runs {
+            braking,
+            random_road,
+        },
     ))
 }
 
@@ -318,6 +374,7 @@ pub fn document(r: &Results, plots_dir: &str, plots: &[PlotRef]) -> String {
          table says so instead of matching it.\n"
     );
     let _ = writeln!(s, "{}", seed000(&r.seed000));
+    let _ = writeln!(s, "{}", random_road(&r.seed000_random_road));
     match &r.suspension {
         Ok(tables) => {
             for t in tables {

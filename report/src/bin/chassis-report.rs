@@ -15,13 +15,11 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
-use plant::road::RoadConfig;
 use plant::scenario::{
-    ControlLaw, LOG_COLUMNS, LOG_CORNER_COLUMNS, Passive, RunResult, Scenario, SurfaceName,
-    TickLog, run,
+    LOG_COLUMNS, LOG_CORNER_COLUMNS, RunResult, Scenario, SurfaceName, TickLog, run,
 };
 use rayon::prelude::*;
-use report::braking::{self, KeptRun, SuspensionKind, short_label};
+use report::braking::{self, KeptRun, short_label};
 use report::markdown::{self, PlotRef};
 use report::plots::{self, BrakingTrace, Series, StopBar};
 
@@ -151,7 +149,12 @@ fn seeds(out: &Path, root: &Path, svg: bool, no_plots: bool) -> anyhow::Result<(
     };
     if !no_plots {
         plots::ensure_font()?;
-        seed000_plots(&mut list, &runs, root)?;
+        seed000_plots(&mut list, &runs.braking, root)?;
+        let rate = runs
+            .random_road
+            .first()
+            .map_or(500.0, |(_, r)| r.metrics.loop_rate_hz);
+        random_road_plots(&mut list, &runs.random_road, rate)?;
         seed002_plots(&mut list, root)?;
     }
     let doc = markdown::document(&results, "plots", &list.refs);
@@ -272,65 +275,19 @@ fn seed000_plots(list: &mut PlotList, runs: &[KeptRun], root: &Path) -> anyhow::
             &series,
         ),
     )?;
-    random_road_plots(list, &files)
+    Ok(())
 }
 
 /// Seed 000 §B: the air-suspension car on the seed's random road (eq 64), passive against the
 /// NN-predictive control, as time series and FFT magnitude 0–20 Hz.
-fn random_road_plots(list: &mut PlotList, files: &braking::Files) -> anyhow::Result<()> {
-    let root = &files.root;
-    let mut sc = Scenario::load(root.join("configs/scenarios/seed000_bump.toml"))?;
-    sc.road = RoadConfig::load(&root.join("configs/roads/seed000_random.toml"))
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    sc.file.name = "seed 000 air-suspension full car, random road".into();
-    // (label, suspension, conventional springs): the seed's passive baseline, the air springs
-    // with their valves closed, and the two NN-predictive variants.
-    let variants = [
-        ("passive (conventional)", SuspensionKind::Passive, true),
-        ("air springs, valves closed", SuspensionKind::Passive, false),
-        (
-            "controlled/tuning (NN, fixed track)",
-            SuspensionKind::NnFixedTrack,
-            false,
-        ),
-        (
-            "controlled by tuning (NN, fuzzy track)",
-            SuspensionKind::NnFuzzyTrack,
-            false,
-        ),
-    ];
-    let runs: Vec<(&str, RunResult)> = variants
-        .par_iter()
-        .filter_map(|(label, kind, conventional)| {
-            let mut s = sc.clone();
-            s.file.conventional_springs = *conventional;
-            let law: Result<Box<dyn ControlLaw>, String> = match kind {
-                SuspensionKind::Passive => Ok(Box::new(Passive)),
-                k => braking::nn_law(files, *k, &s)
-                    .map(|l| Box::new(l) as Box<dyn ControlLaw>)
-                    .map_err(|e| e.to_string()),
-            };
-            match law {
-                Ok(mut l) => match run(&s, l.as_mut()) {
-                    Ok(r) => Some((*label, r)),
-                    Err(e) => {
-                        eprintln!("chassis-report: random road, {label}: {e}");
-                        None
-                    }
-                },
-                Err(e) => {
-                    eprintln!(
-                        "chassis-report: random road, {label}: not available: {}",
-                        markdown::relative(&e, root)
-                    );
-                    None
-                }
-            }
-        })
-        .collect();
+fn random_road_plots(
+    list: &mut PlotList,
+    runs: &[(String, RunResult)],
+    rate: f64,
+) -> anyhow::Result<()> {
     let accel: Vec<Series> = runs
         .iter()
-        .map(|(label, r)| Series::new(*label, r.log.column(0), r.log.column(2)))
+        .map(|(label, r)| Series::new(label.as_str(), r.log.column(0), r.log.column(2)))
         .collect();
     let title = "Seed 000, random road (eq 64): body heave acceleration";
     list.add(
@@ -342,7 +299,10 @@ fn random_road_plots(list: &mut PlotList, files: &braking::Files) -> anyhow::Res
             &accel,
         ),
     )?;
-    let cols: Vec<(&str, Vec<f64>)> = runs.iter().map(|(l, r)| (*l, r.log.column(2))).collect();
+    let cols: Vec<(&str, Vec<f64>)> = runs
+        .iter()
+        .map(|(l, r)| (l.as_str(), r.log.column(2)))
+        .collect();
     let signals: Vec<(&str, &[f64])> = cols.iter().map(|(l, x)| (*l, x.as_slice())).collect();
     let title = "Seed 000, random road: FFT of the body acceleration";
     list.add(
@@ -352,7 +312,7 @@ fn random_road_plots(list: &mut PlotList, files: &braking::Files) -> anyhow::Res
             title,
             "|body acceleration| (m/s²)",
             &signals,
-            sc.file.loop_rate_hz,
+            rate,
             plots::SPECTRUM_MAX_HZ,
         ),
     )
