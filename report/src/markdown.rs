@@ -184,7 +184,7 @@ pub fn seed000(t: &Seed000) -> String {
             c.label,
             short_label(surface),
             fmt_num(stop.distance_m),
-            fmt_num(stop.floor_ratio),
+            format!("{:.3}", stop.floor_ratio),
             fmt_num(stop.max_lock_s),
             fmt_num(stop.mean_decel_mps2),
             if ok { "met" } else { "**not met**" }
