@@ -24,7 +24,7 @@ GOALS = {
     "it2_supervisor": 5000.0,
     "mpc_quarter_car": 50_000.0,
     "mpc_full_car": 300_000.0,
-    "nn_predictive": 1_000_000.0,
+    "nnpc_step": 1_000_000.0,
 }
 
 CODEC = ("encode+e2e", "validate+decode", "baseline: crc8", "baseline: copy")
@@ -144,9 +144,11 @@ def header_and_criterion_sections():
             if line.startswith("air springs + braking"):
                 print(f"\nWhole-loop check, same run: {line}.")
 
-    print("\n## Controller steps (`controllers/benches/steps.rs`)\n")
+    print("\n## Controller steps (`controllers/benches/steps.rs`, `controllers/benches/nn.rs`)\n")
     print("One `step` of each control law. Baseline: the PID step.\n")
     goal_table(rows, "controllers")
+    print("\n`nnpc_step_one_corner` is one corner's NN-predictive optimisation (10 iterations at")
+    print("most, N2 90, Nu 20); the seed 000 law runs it for each of the four corners every 10 ms.")
 
 
 def loop_latency_section():
