@@ -180,11 +180,11 @@ pub fn seed000(t: &Seed000) -> String {
         let ok = stop.floor_ratio <= MAX_FLOOR_RATIO && stop.max_lock_s <= MAX_LOCK_S;
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {:.3} | {} | {} | {} |",
             c.label,
             short_label(surface),
             fmt_num(stop.distance_m),
-            format!("{:.3}", stop.floor_ratio),
+            stop.floor_ratio,
             fmt_num(stop.max_lock_s),
             fmt_num(stop.mean_decel_mps2),
             if ok { "met" } else { "**not met**" }
