@@ -14,11 +14,13 @@ fn demo_capture_decodes_and_only_the_injected_fault_is_invalid() {
     let root = repo_root();
     let dir = std::env::temp_dir().join(format!("chassis-demo-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    // The demo scenario, shortened: 3 s with the CRC fault at 1.0–1.05 s.
-    let text = std::fs::read_to_string(root.join("configs/scenarios/demo_full_car.toml"))
-        .unwrap()
+    // The demo scenario, shortened: 3 s over the bump with the CRC fault at 1.0–1.05 s, and
+    // without the stop (which needs the whole run).
+    let full = std::fs::read_to_string(root.join("configs/scenarios/demo_full_car.toml")).unwrap();
+    let braking = full.find("[braking]").expect("demo scenario brakes");
+    let braking_end = braking + full[braking..].find("\n\n").expect("end of [braking]");
+    let text = format!("{}{}", &full[..braking], &full[braking_end..])
         .replace("duration_s = 18.0", "duration_s = 3.0")
-        .replace("start_s = 14.0", "start_s = 2.5")
         .replace("start_s = 8.0", "start_s = 1.0")
         .replace("end_s = 8.05", "end_s = 1.05")
         .replace("\"../", &format!("\"{}/configs/", root.display()));
