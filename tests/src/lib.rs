@@ -380,6 +380,24 @@ pub fn spawn_daemon(bus: &Vcan, config: &std::path::Path, log: &str) -> std::pro
     spawn_daemon_with(bus, &workspace_bin("chassisd"), config, log)
 }
 
+/// `vecu` (the binary at `program`) on this bus: `--iface`, `--clock`, `--scenario`, `--out`;
+/// callers add further options and how they run it.
+#[must_use]
+pub fn vecu_command(
+    bus: &Vcan,
+    program: &std::path::Path,
+    clock: &str,
+    scenario: &std::path::Path,
+    out: &std::path::Path,
+) -> Command {
+    let mut c = bus.command(program);
+    c.args(["--iface", bus.iface(), "--clock", clock, "--scenario"])
+        .arg(scenario)
+        .arg("--out")
+        .arg(out);
+    c
+}
+
 /// [`spawn_daemon`] with the `chassisd` binary at `program`.
 ///
 /// # Panics

@@ -9,7 +9,7 @@ use std::process::{Command, Stdio};
 
 use chassis_tests::{
     Vcan, compare_json, daemon_config, environment, read_json, repo_root, spawn_daemon_with,
-    timing_bin, workspace_bin,
+    timing_bin, vecu_command, workspace_bin,
 };
 
 /// Relative agreement required between the run over vcan and the in-process run.
@@ -34,12 +34,7 @@ fn vecu_and_chassisd_close_the_loop_in_lockstep_and_equal_the_in_process_run() {
 
     let scenario = root.join("configs/scenarios/seed001_full_bump.toml");
     let out = bus.dir.join("vecu");
-    let v = bus
-        .command(timing_bin("vecu"))
-        .args(["--iface", bus.iface(), "--clock", "lockstep", "--scenario"])
-        .arg(&scenario)
-        .arg("--out")
-        .arg(&out)
+    let v = vecu_command(&bus, &timing_bin("vecu"), "lockstep", &scenario, &out)
         .stderr(Stdio::piped())
         .output()
         .unwrap();

@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 
 use chassis_tests::{
     Vcan, daemon_config, daemon_status, environment, read_json, repo_root, spawn_daemon_with,
-    timing_bin, workspace_bin,
+    timing_bin, vecu_command, workspace_bin,
 };
 
 /// Heartbeat timeout of vecu's actuator ECU: 5 CHASSISD_STATUS cycles of 2 ms (the default of
@@ -68,12 +68,7 @@ fn in_real_time_commands_arrive_every_period_and_the_ride_matches_lockstep() {
     );
     let mut daemon = spawn_daemon_with(&bus, &timing_bin("chassisd"), &cfg, "chassisd.log");
     let out = bus.dir.join("vecu");
-    let v = bus
-        .command(workspace_bin("vecu"))
-        .args(["--iface", bus.iface(), "--clock", "realtime", "--scenario"])
-        .arg(&scenario)
-        .arg("--out")
-        .arg(&out)
+    let v = vecu_command(&bus, &timing_bin("vecu"), "realtime", &scenario, &out)
         .stderr(Stdio::piped())
         .output()
         .unwrap();
@@ -232,12 +227,7 @@ fn kill_run(name: &str, lockstep: bool) -> KillRun {
     let scenario = scenario_from(&bus, "faults_full_iso_c.toml", "duration_s = 2.0", 4.0);
     let mut daemon = spawn_daemon_with(&bus, &timing_bin("chassisd"), &cfg, "chassisd.log");
     let out = bus.dir.join("vecu");
-    let mut vecu = bus
-        .command(timing_bin("vecu"))
-        .args(["--iface", bus.iface(), "--clock", clock, "--scenario"])
-        .arg(&scenario)
-        .arg("--out")
-        .arg(&out)
+    let mut vecu = vecu_command(&bus, &timing_bin("vecu"), clock, &scenario, &out)
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();

@@ -1,7 +1,7 @@
 //! The virtual ECU on a real vcan bus, without the daemon: its sensor frames arrive at their
 //! DBC cycle times, all E2E-valid, and with no heartbeat its actuators stay passive.
 
-use chassis_tests::{Vcan, repo_root, workspace_bin};
+use chassis_tests::{Vcan, repo_root, vecu_command, workspace_bin};
 
 #[test]
 fn vecu_publishes_every_sensor_message_at_its_cycle_time_with_valid_e2e() {
@@ -23,14 +23,15 @@ fn vecu_publishes_every_sensor_message_at_its_cycle_time_with_valid_e2e() {
         ),
     )
     .unwrap();
-    let st = bus
-        .command(workspace_bin("vecu"))
-        .args(["--iface", bus.iface(), "--clock", "realtime", "--scenario"])
-        .arg(&scenario)
-        .arg("--out")
-        .arg(&out_dir)
-        .status()
-        .unwrap();
+    let st = vecu_command(
+        &bus,
+        &workspace_bin("vecu"),
+        "realtime",
+        &scenario,
+        &out_dir,
+    )
+    .status()
+    .unwrap();
     assert!(st.success(), "vecu failed: {st}");
     let lines = cap.stop();
     let capture = bus.dir.join("capture.log");
