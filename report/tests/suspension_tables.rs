@@ -141,13 +141,21 @@ fn seed004_step_response() {
     show(&t);
     check_shape(&t);
     check_ranking_or_note(&t);
+    assert_eq!(t.rows.len(), 4);
     assert_eq!(t.rows[0].seed[0], Cell::Num(60.0));
     assert_eq!(t.rows[1].seed[0], Cell::Num(32.8));
+    let figs = |i: usize| -> Vec<f64> { t.rows[i].ours.iter().map(num).collect() };
+    let (passive, seed_loop) = (figs(0), figs(1));
     // The passive car overshoots its road step (a lightly damped body mode).
-    assert!(num(&t.rows[0].ours[0]) > 20.0);
-    if !t.ranking_reproduced {
-        assert!(t.notes.iter().any(|n| n.contains("not fully reproduced")));
-    }
+    assert!(passive[0] > 20.0);
+    // The seed's loop on our model: lower overshoot, shorter settling and rise than passive,
+    // and within the seed's requirements (overshoot ≤ 35 %, settling ≤ 2.3 s, rise ≤ 0.25 s).
+    assert!(t.ranking_reproduced);
+    assert!(seed_loop[0] < passive[0] && seed_loop[1] < passive[1] && seed_loop[2] < passive[2]);
+    assert!(seed_loop[0] <= 35.0 && seed_loop[1] <= 2.3 && seed_loop[2] <= 0.25);
+    // The same gains through the bus's force actuator are reported beside, with a note.
+    assert!(t.rows[2].label.contains("force between body and wheel"));
+    assert!(t.notes.iter().any(|n| n.contains("between body and wheel")));
 }
 
 #[test]
