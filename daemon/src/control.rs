@@ -24,8 +24,6 @@ use crate::config::{
 };
 use crate::estimator::Estimate;
 
-use std::cell::Cell;
-
 /// A signal group (one message's values) with its validity and reception time.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Sampled<M> {
@@ -85,9 +83,9 @@ impl ControlOutput {
 
 /// The suspension laws available to the loop: the configured one and its fallbacks.
 ///
-/// The skyhook laws are stateless; the PID keeps one state per corner inside (a `Cell`, so
-/// the loop calls [`Suspension::step`] through a shared reference): it restarts from rest
-/// whenever its input is lost, and on [`Suspension::reset`].
+/// Immutable; the state lives in [`SuspensionState`]. The skyhook laws are stateless; the PID
+/// keeps one state per corner, which restarts from rest whenever its input is lost and on
+/// [`Suspension::reset`].
 #[derive(Debug, Clone)]
 pub struct Suspension {
     kind: SuspensionLawKind,
@@ -101,7 +99,12 @@ pub struct Suspension {
     full_label: SuspController,
     /// The PID law (`law = "pid"`), one loop per corner with the same gains.
     pid: Option<Pid>,
-    pid_state: Cell<[PidState; 4]>,
+}
+
+/// The suspension laws' per-corner state (the PID's integrators and derivative filters).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SuspensionState {
+    pid: [PidState; 4],
 }
 
 fn sky_only(law: &SkyhookLawConfig) -> SkyhookLawConfig {
@@ -163,14 +166,19 @@ impl Suspension {
                 label
             },
             pid,
-            pid_state: Cell::new([PidState::default(); 4]),
         })
+    }
+
+    /// A state at rest.
+    #[must_use]
+    pub fn new_state(&self) -> SuspensionState {
+        SuspensionState::default()
     }
 
     /// Returns the stateful laws to rest (the PID's integrators and derivative filters), for
     /// a restart after the outputs were off.
-    pub fn reset(&self) {
-        self.pid_state.set([PidState::default(); 4]);
+    pub fn reset(&self, state: &mut SuspensionState) {
+        *state = self.new_state();
     }
 
     /// The configured law's label.
@@ -182,7 +190,12 @@ impl Suspension {
     /// The best law whose inputs are valid: the configured one, then skyhook on the body
     /// velocity alone, then passive. Returns the forces and the law used.
     #[must_use]
-    pub fn step(&self, input: &ControlInput, dt: f64) -> ([f64; 4], SuspController) {
+    pub fn step(
+        &self,
+        state: &mut SuspensionState,
+        input: &ControlInput,
+        dt: f64,
+    ) -> ([f64; 4], SuspController) {
         let est = &input.estimate;
         if let Some(pid) = &self.pid {
             if est.body_valid {
@@ -191,20 +204,18 @@ impl Suspension {
                 // velocity żs: Kp acts as a skyhook damper, Ki on the (leaky) body travel, Kd
                 // on the body acceleration. Positive force pushes body and wheel apart, so a
                 // rising body (żs > 0, e < 0) gets a negative force.
-                let mut state = self.pid_state.get();
                 let mut force = [0.0; 4];
-                for ((f, s), c) in force.iter_mut().zip(&mut state).zip(&est.corners) {
+                for ((f, s), c) in force.iter_mut().zip(&mut state.pid).zip(&est.corners) {
                     let i = PidInput {
                         setpoint: 0.0,
                         measurement: c.body_mps,
                     };
                     *f = pid.step(s, &i, dt).output;
                 }
-                self.pid_state.set(state);
                 return (force, SuspController::Pid);
             }
             // Input lost: passive now, and the PID starts from rest when it returns.
-            self.reset();
+            self.reset(state);
         }
         if self.kind == SuspensionLawKind::Skyhook {
             if let Some(full) = &self.full
@@ -422,18 +433,19 @@ mod tests {
     #[test]
     fn configured_law_then_skyhook_on_the_body_then_passive() {
         let s = suspension(law(2000.0, 1000.0, 0.5, false));
+        let mut st = s.new_state();
         // All valid: the hybrid law, 0.5·(−2000·0.1) + 0.5·(1000·(−0.2)) = −200 N.
-        let (f, l) = s.step(&input(0.1, -0.2, true, true), 0.002);
+        let (f, l) = s.step(&mut st, &input(0.1, -0.2, true, true), 0.002);
         assert_eq!(l, SuspController::Skyhook);
         assert!((f[0] + 200.0).abs() < 1e-9, "{f:?}");
         // No wheel velocity: pure skyhook on the body, −2000·0.1 = −200 N... with α = 1.
-        let (f, l) = s.step(&input(0.1, -0.2, true, false), 0.002);
+        let (f, l) = s.step(&mut st, &input(0.1, -0.2, true, false), 0.002);
         assert_eq!(l, SuspController::Skyhook);
         assert!((f[0] + 200.0).abs() < 1e-9);
-        let (f, _) = s.step(&input(0.2, 0.0, true, false), 0.002);
+        let (f, _) = s.step(&mut st, &input(0.2, 0.0, true, false), 0.002);
         assert!((f[3] + 400.0).abs() < 1e-9);
         // Nothing valid: passive.
-        let (f, l) = s.step(&input(0.1, -0.2, false, false), 0.002);
+        let (f, l) = s.step(&mut st, &input(0.1, -0.2, false, false), 0.002);
         assert_eq!(l, SuspController::Passive);
         assert_eq!(f, [0.0; 4]);
     }
@@ -441,7 +453,8 @@ mod tests {
     #[test]
     fn active_skyhook_without_ground_share_needs_no_wheel_velocity() {
         let s = suspension(law(3000.0, 0.0, 1.0, false));
-        let (f, l) = s.step(&input(-0.1, 0.0, true, false), 0.002);
+        let mut st = s.new_state();
+        let (f, l) = s.step(&mut st, &input(-0.1, 0.0, true, false), 0.002);
         assert_eq!(l, SuspController::Skyhook);
         assert!((f[0] - 300.0).abs() < 1e-9);
     }
@@ -449,8 +462,9 @@ mod tests {
     #[test]
     fn semi_active_needs_the_relative_velocity() {
         let s = suspension(law(3000.0, 0.0, 1.0, true));
+        let mut st = s.new_state();
         // Body up 0.1, wheel at rest: rel 0.1, desired −300 dissipative: c = 3000 → −300 N.
-        let (f, _) = s.step(&input(0.1, 0.0, true, true), 0.002);
+        let (f, _) = s.step(&mut st, &input(0.1, 0.0, true, true), 0.002);
         assert!((f[0] + 300.0).abs() < 1e-9);
     }
 
@@ -478,14 +492,15 @@ mod tests {
     #[test]
     fn pid_opposes_the_body_velocity_and_integrates_it() {
         let s = pid_law(2000.0, 1000.0, 3000.0);
+        let mut st = s.new_state();
         assert_eq!(s.configured(), SuspController::Pid);
         let dt = 0.001;
         // Tick 1: only the proportional part, −2000·0.1 = −200 N (the integral starts at 0).
-        let (f, l) = s.step(&input(0.1, 0.0, true, false), dt);
+        let (f, l) = s.step(&mut st, &input(0.1, 0.0, true, false), dt);
         assert_eq!(l, SuspController::Pid);
         assert!((f[0] + 200.0).abs() < 1e-9, "{f:?}");
         // Tick 2: plus Ki·e·dt of tick 1 = 1000·(−0.1)·0.001 = −0.1 N.
-        let (f, _) = s.step(&input(0.1, 0.0, true, false), dt);
+        let (f, _) = s.step(&mut st, &input(0.1, 0.0, true, false), dt);
         assert!((f[2] + 200.1).abs() < 1e-9, "{f:?}");
         // Per corner, each with its own state: the same input gives the same force.
         assert!(f.iter().all(|x| (x - f[0]).abs() < 1e-12));
@@ -494,36 +509,38 @@ mod tests {
     #[test]
     fn pid_falls_back_to_passive_and_restarts_from_rest() {
         let s = pid_law(0.0, 1000.0, 3000.0);
+        let mut st = s.new_state();
         let dt = 0.001;
         for _ in 0..10 {
-            let _ = s.step(&input(0.5, 0.0, true, false), dt);
+            let _ = s.step(&mut st, &input(0.5, 0.0, true, false), dt);
         }
         // Ten ticks of Ki·e·dt = −0.5 N each: the next output is −5 N.
-        let (f, _) = s.step(&input(0.5, 0.0, true, false), dt);
+        let (f, _) = s.step(&mut st, &input(0.5, 0.0, true, false), dt);
         assert!((f[1] + 5.0).abs() < 1e-9, "{f:?}");
         // Body velocity lost: passive, and the integral is gone when it returns.
-        let (f, l) = s.step(&input(0.5, 0.0, false, false), dt);
+        let (f, l) = s.step(&mut st, &input(0.5, 0.0, false, false), dt);
         assert_eq!((f, l), ([0.0; 4], SuspController::Passive));
-        let (f, l) = s.step(&input(0.5, 0.0, true, false), dt);
+        let (f, l) = s.step(&mut st, &input(0.5, 0.0, true, false), dt);
         assert_eq!((f, l), ([0.0; 4], SuspController::Pid));
         // reset() does the same.
-        let _ = s.step(&input(0.5, 0.0, true, false), dt);
-        s.reset();
-        let (f, _) = s.step(&input(0.5, 0.0, true, false), dt);
+        let _ = s.step(&mut st, &input(0.5, 0.0, true, false), dt);
+        s.reset(&mut st);
+        let (f, _) = s.step(&mut st, &input(0.5, 0.0, true, false), dt);
         assert_eq!(f, [0.0; 4]);
     }
 
     #[test]
     fn pid_output_is_limited_and_does_not_wind_up() {
         let s = pid_law(1000.0, 100_000.0, 300.0);
+        let mut st = s.new_state();
         let dt = 0.001;
         for _ in 0..1000 {
-            let (f, _) = s.step(&input(1.0, 0.0, true, false), dt);
+            let (f, _) = s.step(&mut st, &input(1.0, 0.0, true, false), dt);
             assert!(f.iter().all(|x| (-300.0..=300.0).contains(x)), "{f:?}");
         }
         // The integrator held while saturated: one tick of the opposite velocity leaves
         // saturation at once (a wound-up integral would keep it at −300 N).
-        let (f, _) = s.step(&input(-1.0, 0.0, true, false), dt);
+        let (f, _) = s.step(&mut st, &input(-1.0, 0.0, true, false), dt);
         assert!(f[0] > -300.0, "{f:?}");
     }
 
@@ -539,7 +556,8 @@ mod tests {
             },
         })
         .unwrap();
-        let (f, l) = s.step(&input(1.0, 1.0, true, true), 0.002);
+        let mut st = s.new_state();
+        let (f, l) = s.step(&mut st, &input(1.0, 1.0, true, true), 0.002);
         assert_eq!((f, l), ([0.0; 4], SuspController::Passive));
     }
 }

@@ -15,7 +15,9 @@ use chassis_can::{Message, MessageDef};
 
 use crate::clock::Clock;
 use crate::config::{ClockMode, Config, InputSet};
-use crate::control::{Abs, AbsState, ControlInput, ControlOutput, Sampled, Suspension, Valves};
+use crate::control::{
+    Abs, AbsState, ControlInput, ControlOutput, Sampled, Suspension, SuspensionState, Valves,
+};
 use crate::estimator::Estimator;
 use crate::io::{FrameKind, Input, RxFrame, Transport, TransportError};
 use crate::safety::{SafetyGate, may_send};
@@ -91,6 +93,7 @@ pub struct Engine {
 
     estimator: Estimator,
     suspension: Suspension,
+    suspension_state: SuspensionState,
     abs: Abs,
     abs_state: AbsState,
     valves: Valves,
@@ -173,6 +176,7 @@ impl Engine {
             valid: [false; Input::COUNT],
             input: ControlInput::default(),
             estimator: Estimator::new(&cfg.suspension.estimator, &cfg.vehicle),
+            suspension_state: suspension.new_state(),
             suspension,
             abs_state: abs.new_state(),
             abs,
@@ -704,7 +708,9 @@ impl Engine {
         let stale = oldest == 0 || plant_now.saturating_sub(oldest) > self.stale_ns;
         let (out, law) = match mode {
             Mode::Active | Mode::Degraded if !(stale && mode == Mode::Active) => {
-                let (force, law) = self.suspension.step(&self.input, self.dt);
+                let (force, law) =
+                    self.suspension
+                        .step(&mut self.suspension_state, &self.input, self.dt);
                 let valve = self
                     .valves
                     .step(&mut self.valve_state, &self.input, self.dt);
@@ -739,7 +745,7 @@ impl Engine {
             }
             _ => {
                 // Outputs off: the stateful laws start afresh when the mode allows them again.
-                self.suspension.reset();
+                self.suspension.reset(&mut self.suspension_state);
                 self.abs_state = self.abs.new_state();
                 self.valve_state = self.valves.new_state();
                 (self.gate.safe(), SuspController::Passive)
