@@ -60,7 +60,12 @@
 //! load (the tests measure it). The optional [`TireLoadFeedback`] (**an addition, not in the
 //! seed**) adds `u_tire = −κp·ΔFz − κd·dΔFz/dt` to each corner (`ΔFz` the dynamic tire load,
 //! its rate by a filtered backward difference): a virtual spring `κp·kt` and damper `κd·kt`
-//! between wheel and road, which take part of the tire's load and damp the hop. Its reaction
+//! between wheel and road, which take part of the tire's load and damp the hop. The load may
+//! come as a sample held over several ticks (an estimate refreshed with a wheel-acceleration
+//! frame slower than the loop): the rate is then formed only between new samples, over the
+//! time between them — a per-tick difference of a held signal is zero on the held ticks and
+//! the whole change divided by one tick on the new one, a pulse train that `κd` turns into
+//! force chatter. A value equal to the previous one counts as held. Its reaction
 //! on the body is not cancelled (the actuator cannot push the wheel without pushing the body):
 //! the body law treats it as a disturbance, so `ṡ = −c2·s − η·sat(s/φ)` holds exactly only
 //! without it. The output reports it separately.
@@ -130,7 +135,7 @@ pub struct TireLoadFeedback {
     #[serde(default)]
     pub load_rate_gain_s: f64,
     /// Time constant of the first-order filter on that rate, s (≥ 0; 0: plain backward
-    /// difference).
+    /// difference between new samples).
     #[serde(default)]
     pub rate_filter_s: f64,
 }
@@ -481,6 +486,8 @@ pub struct BsmcState<const D: usize, const C: usize> {
     planned: bool,
     prev_tire_load_n: [f64; C],
     tire_load_rate: [f64; C],
+    /// Time since the dynamic tire load last took a new value, s.
+    tire_sample_age_s: f64,
     tire_initialized: bool,
 }
 
@@ -492,6 +499,7 @@ impl<const D: usize, const C: usize> Default for BsmcState<D, C> {
             planned: false,
             prev_tire_load_n: [0.0; C],
             tire_load_rate: [0.0; C],
+            tire_sample_age_s: 0.0,
             tire_initialized: false,
         }
     }
@@ -663,22 +671,32 @@ impl<const D: usize, const C: usize> Bsmc<D, C> {
         if !state.tire_initialized {
             state.prev_tire_load_n = *load;
             state.tire_load_rate = [0.0; C];
+            state.tire_sample_age_s = 0.0;
             state.tire_initialized = true;
         } else if dt_ok(dt) {
-            let a = if f.rate_filter_s > 0.0 {
-                (-dt / f.rate_filter_s).exp()
-            } else {
-                0.0
-            };
-            for ((rate, now), prev) in state
-                .tire_load_rate
-                .iter_mut()
-                .zip(load)
-                .zip(&state.prev_tire_load_n)
-            {
-                *rate = a * *rate + (1.0 - a) * (now - prev) / dt;
+            state.tire_sample_age_s += dt;
+            // A load equal to the previous one is a held sample (the estimate is refreshed
+            // with the wheel-acceleration frame, slower than the loop): the rate is formed
+            // only between new samples, over the time between them, so a held sample gives
+            // no zero-rate ticks and the new one no spike of the whole change over one tick.
+            if *load != state.prev_tire_load_n {
+                let age = state.tire_sample_age_s;
+                let a = if f.rate_filter_s > 0.0 {
+                    (-age / f.rate_filter_s).exp()
+                } else {
+                    0.0
+                };
+                for ((rate, now), prev) in state
+                    .tire_load_rate
+                    .iter_mut()
+                    .zip(load)
+                    .zip(&state.prev_tire_load_n)
+                {
+                    *rate = a * *rate + (1.0 - a) * (now - prev) / age;
+                }
+                state.prev_tire_load_n = *load;
+                state.tire_sample_age_s = 0.0;
             }
-            state.prev_tire_load_n = *load;
         }
         for c in 0..C {
             out[c] = -f.load_gain * load[c] - f.load_rate_gain_s * state.tire_load_rate[c];

@@ -9,7 +9,7 @@ use approx::assert_relative_eq;
 use controllers::Controller;
 use controllers::bsmc::{
     Bsmc, BsmcAxis, BsmcConfig, BsmcConfigError, BsmcInput, FullBsmc, HalfBsmc, QuarterBsmc,
-    QuinticReference,
+    QuinticReference, TireLoadFeedback,
 };
 use nalgebra::SVector;
 use plant::integrate::Stepper;
@@ -168,8 +168,14 @@ fn full_car_beats_passive_within_the_three_constraints() {
     let acc = |t: &common::Trace| t.peak(|o| o.heave_accel_mps2);
     let heave = |t: &common::Trace| t.peak(|o| o.heave_m);
     let pitch = |t: &common::Trace| t.peak(|o| o.pitch_rad);
-    assert!(heave(&a) < 0.2 * heave(&p));
-    assert!(acc(&a) < 0.5 * acc(&p));
+    // Less isolation than the quarter and half car: the tire-load feedback that keeps the
+    // wheels on the road pushes the body with the same force, and the corners saturate (the
+    // demand, cancellation of the stiffer dampers plus that term, reaches about twice u_max
+    // on the bump). Measured:
+    // about a fifth of the passive peak heave, 55 % of its peak acceleration, a third of its
+    // peak pitch.
+    assert!(heave(&a) < 0.25 * heave(&p));
+    assert!(acc(&a) < 0.6 * acc(&p));
     assert!(pitch(&a) < 0.5 * pitch(&p));
     assert!(w.all_ok, "{w:?}");
     assert!(a.outputs.iter().all(|o| {
@@ -208,6 +214,58 @@ fn full_car_without_tire_load_feedback_violates_the_tire_constraint() {
     // The body is still isolated far better than passive.
     let p = passive(&car.passive(), wb);
     assert!(a.peak(|o| o.heave_m) < 0.2 * p.peak(|o| o.heave_m));
+}
+
+#[test]
+fn tire_load_rate_is_formed_between_new_samples_of_a_held_load() {
+    // The bus-side observer refreshes the tire load with each wheel-acceleration frame, slower
+    // than the loop, and holds it in between. A ramp ΔFz = r·t held over three ticks must give
+    // the ramp's rate on every tick once a new sample has arrived (a per-tick difference would
+    // give 3·r on the new-sample ticks and 0 on the held ones), the same as the ramp fresh on
+    // every tick.
+    let params = common::seed001_full();
+    let (kp, kd) = (0.5, 0.01);
+    let cfg = BsmcConfig {
+        tire_load_feedback: Some(TireLoadFeedback {
+            load_gain: kp,
+            load_rate_gain_s: kd,
+            rate_filter_s: 0.0,
+        }),
+        ..full_config()
+    };
+    let ctl = FullBsmc::full(cfg, &params).unwrap();
+    let slopes = [1.0e4, -2.0e4, 5.0e3, 0.0];
+    for hold in [1_usize, 3] {
+        let mut st = ctl.new_state();
+        let mut new_samples = 0;
+        let mut prev_load = [f64::NAN; 4];
+        for k in 0..30_usize {
+            let sample = (k / hold) * hold;
+            #[allow(clippy::cast_precision_loss)]
+            let t = sample as f64 * DT;
+            let mut input = BsmcInput::<3, 4>::default();
+            for (l, r) in input.dynamic_tire_load_n.iter_mut().zip(slopes) {
+                *l = r * t;
+            }
+            let out = ctl.step(&mut st, &input, DT);
+            if k > 0 && input.dynamic_tire_load_n != prev_load {
+                new_samples += 1;
+            }
+            prev_load = input.dynamic_tire_load_n;
+            if new_samples == 0 {
+                continue;
+            }
+            for ((got, load), r) in out
+                .tire_feedback_n
+                .iter()
+                .zip(input.dynamic_tire_load_n)
+                .zip(slopes)
+            {
+                assert_relative_eq!(*got, -kp * load - kd * r, epsilon = 1e-6);
+            }
+        }
+        assert!(new_samples >= 9, "hold {hold}: {new_samples} new samples");
+    }
 }
 
 /// `ṡ` measured on the plant: one tick of the law at state `x`, the plant integrated over a

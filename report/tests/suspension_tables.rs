@@ -46,25 +46,52 @@ fn seed001_bsmc_pid_passive_on_three_cars() {
     show(&t);
     check_shape(&t);
     check_ranking_or_note(&t);
-    assert_eq!(t.rows.len(), 9);
-    // Quarter and half car: BSMC beats PID beats passive on peak displacement and
-    // acceleration, every constraint satisfied (measured; the notes name any car where not).
-    for car in ["quarter", "half"] {
-        let row = |law: &str| {
-            t.rows
-                .iter()
-                .find(|r| r.label == format!("{car} / {law}"))
-                .unwrap()
-        };
-        let (b, p, q) = (row("bsmc"), row("pid"), row("passive"));
+    // Quarter, half, and the full car at the seed's 20 m/s and at 10 m/s.
+    assert_eq!(t.rows.len(), 12);
+    let cars = ["quarter", "half", "full (20 m/s)", "full (10 m/s)"];
+    let row = |car: &str, law: &str| {
+        t.rows
+            .iter()
+            .find(|r| r.label == format!("{car} / {law}"))
+            .unwrap_or_else(|| panic!("no row {car} / {law}"))
+    };
+    // Every car: BSMC beats PID beats passive on peak displacement and acceleration
+    // (measured), and the table says the ranking is reproduced.
+    for car in cars {
+        let (b, p, q) = (row(car, "bsmc"), row(car, "pid"), row(car, "passive"));
         for k in 0..2 {
             assert!(num(&b.ours[k]) < num(&p.ours[k]), "{car} column {k}");
             assert!(num(&p.ours[k]) < num(&q.ours[k]), "{car} column {k}");
         }
-        for r in [b, p, q] {
-            assert_eq!(r.ours[5], Cell::Flag(true), "{}", r.label);
+        // BSMC keeps all three constraints on every car, the full car's wheels on the road
+        // at 20 m/s included.
+        assert_eq!(b.ours[5], Cell::Flag(true), "{}", b.label);
+        assert!(num(&b.ours[2]) <= 1.0 + 1e-9 && num(&b.ours[3]) <= 1.0);
+        assert!(num(&b.ours[4]) < 1.0, "{}", b.label);
+    }
+    assert!(t.ranking_reproduced);
+    // PID and passive too, except on the full car at 20 m/s.
+    for car in ["quarter", "half", "full (10 m/s)"] {
+        for law in ["pid", "passive"] {
+            assert_eq!(row(car, law).ours[5], Cell::Flag(true), "{car} / {law}");
         }
     }
+    // There the bump's crest is above g: a run that breaks the tire-load limit is named in
+    // the note on the wheels leaving the road, with the crest acceleration.
+    let lift = t
+        .notes
+        .iter()
+        .find(|n| n.starts_with("full (20 m/s) car: the bump's crest acceleration"));
+    for law in ["pid", "passive"] {
+        if num(&row("full (20 m/s)", law).ours[4]) >= 1.0 {
+            let n = lift.expect("a note on the wheels leaving the road at 20 m/s");
+            assert!(n.contains("wheels leave the road") && n.contains(&format!("{law} ")));
+        }
+    }
+    assert!(t.notes.iter().any(|n| {
+        n.starts_with("full (10 m/s) car: the bump's crest acceleration")
+            && n.contains("every wheel stays on the road")
+    }));
     // A violated constraint or a lost ranking is always written down.
     if !t.constraints_satisfied {
         assert!(t.notes.iter().any(|n| n.contains("constraint violated")));
