@@ -55,7 +55,8 @@
 //! left on its tire, `mu·z̈u = ΔFz − F_i` with `F_i` the (small) force the body needs: the
 //! passive damper that damped wheel hop is cancelled with everything else. With tire damping
 //! (seed 001's quarter and half car) this zero dynamics is a damped oscillator, bounded as
-//! seed 001 requires. Seed 001's full car has undamped tires (Table 5), so its wheel hop is
+//! seed 001 requires. Seed 001's full car has undamped tires (§1.1.2.3 and §4.1: "linear
+//! springs without damping"), so its wheel hop is
 //! undamped: on seed 001's bump the wheels lift off and land at several times the static
 //! load (the tests measure it). The optional [`TireLoadFeedback`] (**an addition, not in the
 //! seed**) adds `u_tire = −κp·ΔFz − κd·dΔFz/dt` to each corner (`ΔFz` the dynamic tire load,
@@ -65,7 +66,8 @@
 //! frame slower than the loop): the rate is then formed only between new samples, over the
 //! time between them — a per-tick difference of a held signal is zero on the held ticks and
 //! the whole change divided by one tick on the new one, a pulse train that `κd` turns into
-//! force chatter. A value equal to the previous one counts as held. Its reaction
+//! force chatter. A value equal to the previous one counts as held, for at most a configured
+//! time. Its reaction
 //! on the body is not cancelled (the actuator cannot push the wheel without pushing the body):
 //! the body law treats it as a disturbance, so `ṡ = −c2·s − η·sat(s/φ)` holds exactly only
 //! without it. The output reports it separately.
@@ -138,6 +140,12 @@ pub struct TireLoadFeedback {
     /// difference between new samples).
     #[serde(default)]
     pub rate_filter_s: f64,
+    /// Longest time a repeated load counts as a held sample, s (≥ 0). After it the repeated
+    /// value counts as new (no change: the rate falls to zero), so a load that really stays
+    /// constant, or a sensor that stops, does not keep the last rate. 0: every tick is a new
+    /// sample (a load fresh on every tick).
+    #[serde(default)]
+    pub sample_hold_max_s: f64,
 }
 
 /// BSMC configuration: the reference time and one law per controlled body coordinate.
@@ -213,6 +221,9 @@ pub enum BsmcConfigError {
     /// `tire_load_feedback.rate_filter_s`.
     #[error("bsmc.tire_load_feedback.rate_filter_s: must be finite and >= 0 s")]
     TireRateFilter,
+    /// `tire_load_feedback.sample_hold_max_s`.
+    #[error("bsmc.tire_load_feedback.sample_hold_max_s: must be finite and >= 0 s")]
+    TireSampleHold,
     /// The vehicle parameters are invalid.
     #[error("bsmc vehicle: {0}")]
     Vehicle(ParamError),
@@ -598,6 +609,9 @@ impl<const D: usize, const C: usize> Bsmc<D, C> {
             if !(f.rate_filter_s.is_finite() && f.rate_filter_s >= 0.0) {
                 return Err(E::TireRateFilter);
             }
+            if !(f.sample_hold_max_s.is_finite() && f.sample_hold_max_s >= 0.0) {
+                return Err(E::TireSampleHold);
+            }
         }
         // T⁺ = Tᵀ(TTᵀ)⁻¹ and T⁺T.
         let tm = DMatrix::from_fn(D, C, |i, j| t[i][j]);
@@ -679,7 +693,10 @@ impl<const D: usize, const C: usize> Bsmc<D, C> {
             // with the wheel-acceleration frame, slower than the loop): the rate is formed
             // only between new samples, over the time between them, so a held sample gives
             // no zero-rate ticks and the new one no spike of the whole change over one tick.
-            if *load != state.prev_tire_load_n {
+            // Held for longer than `sample_hold_max_s`, the value counts as new.
+            let held = *load == state.prev_tire_load_n
+                && state.tire_sample_age_s < f.sample_hold_max_s - 1e-12;
+            if !held {
                 let age = state.tire_sample_age_s;
                 let a = if f.rate_filter_s > 0.0 {
                     (-age / f.rate_filter_s).exp()

@@ -222,25 +222,32 @@ fn tire_load_rate_is_formed_between_new_samples_of_a_held_load() {
     // than the loop, and holds it in between. A ramp ΔFz = r·t held over three ticks must give
     // the ramp's rate on every tick once a new sample has arrived (a per-tick difference would
     // give 3·r on the new-sample ticks and 0 on the held ones), the same as the ramp fresh on
-    // every tick.
+    // every tick. When the load then stays constant, the rate is held for at most
+    // `sample_hold_max_s` and is zero after it.
     let params = common::seed001_full();
-    let (kp, kd) = (0.5, 0.01);
+    let (kp, kd, hold_max_ticks) = (0.5, 0.01, 10_usize);
+    #[allow(clippy::cast_precision_loss)]
+    let hold_max_s = hold_max_ticks as f64 * DT;
     let cfg = BsmcConfig {
         tire_load_feedback: Some(TireLoadFeedback {
             load_gain: kp,
             load_rate_gain_s: kd,
             rate_filter_s: 0.0,
+            sample_hold_max_s: hold_max_s,
         }),
         ..full_config()
     };
     let ctl = FullBsmc::full(cfg, &params).unwrap();
     let slopes = [1.0e4, -2.0e4, 5.0e3, 0.0];
+    let ramp_ticks = 30_usize;
     for hold in [1_usize, 3] {
+        // The last new sample of the ramp.
+        let last = ((ramp_ticks - 1) / hold) * hold;
         let mut st = ctl.new_state();
         let mut new_samples = 0;
         let mut prev_load = [f64::NAN; 4];
-        for k in 0..30_usize {
-            let sample = (k / hold) * hold;
+        for k in 0..ramp_ticks + 2 * hold_max_ticks {
+            let sample = ((k / hold) * hold).min(last);
             #[allow(clippy::cast_precision_loss)]
             let t = sample as f64 * DT;
             let mut input = BsmcInput::<3, 4>::default();
@@ -255,13 +262,16 @@ fn tire_load_rate_is_formed_between_new_samples_of_a_held_load() {
             if new_samples == 0 {
                 continue;
             }
+            // The ramp's rate while the ramp lasts and its last sample is held; none after.
+            let rate_on = if k < last + hold_max_ticks { 1.0 } else { 0.0 };
             for ((got, load), r) in out
                 .tire_feedback_n
                 .iter()
                 .zip(input.dynamic_tire_load_n)
                 .zip(slopes)
             {
-                assert_relative_eq!(*got, -kp * load - kd * r, epsilon = 1e-6);
+                let want = -kp * load - kd * r * rate_on;
+                assert_relative_eq!(*got, want, epsilon = 1e-6);
             }
         }
         assert!(new_samples >= 9, "hold {hold}: {new_samples} new samples");
@@ -516,6 +526,9 @@ fn validation_names_the_parameter() {
     let mut c = full_config();
     c.tire_load_feedback.as_mut().unwrap().load_gain = -1.0;
     assert_eq!(FullBsmc::full(c, &f).unwrap_err(), E::TireLoadGain);
+    let mut c = full_config();
+    c.tire_load_feedback.as_mut().unwrap().sample_hold_max_s = f64::INFINITY;
+    assert_eq!(FullBsmc::full(c, &f).unwrap_err(), E::TireSampleHold);
     // Vehicle errors pass through.
     let mut bad = q.clone();
     bad.limits.actuator_force_n = 0.0;
