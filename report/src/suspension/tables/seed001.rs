@@ -89,6 +89,12 @@ fn airborne_s(r: &RunResult) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Whether the table's PID loop measures the body displacement only.
+fn pid_sees_body_only(c: &Configs) -> Result<bool, Error> {
+    let pl = PidLoop::load(&c.controller("pid_seed001_loop.toml"))?;
+    Ok(pl.config.measured == crate::suspension::PidMeasured::Body)
+}
+
 /// Seed 001: passive, PID (Table 2) and BSMC on the quarter, half and full car over the seed's
 /// bump: peak body displacement and acceleration, and the three constraints as ratios
 /// (≤ 1 satisfied; the tire-load ratio must stay below 1). The full car runs at two speeds;
@@ -115,6 +121,7 @@ pub fn seed001(c: &Configs) -> Result<SeedTable, Error> {
         let (travel_lim, force_lim) = s.limits().unwrap_or((f64::INFINITY, f64::INFINITY));
         let mut figs = Vec::new();
         let mut off_road = Vec::new();
+        let mut why = Vec::new();
         for law in &pubd.ranking {
             let cfg = match law.as_str() {
                 "bsmc" => Some(cr.bsmc),
@@ -139,6 +146,13 @@ pub fn seed001(c: &Configs) -> Result<SeedTable, Error> {
                     "{law} {:.0} ms (tire-load ratio {tire:.2})",
                     air * 1000.0
                 ));
+                match law.as_str() {
+                    "passive" => why.push("No controller changes the passive car."),
+                    "pid" if pid_sees_body_only(c)? => why.push(
+                        "Seed 001's PID (Table 2) acts on the body displacement only and does not see the wheels.",
+                    ),
+                    _ => {}
+                }
             }
             figs.push((law.clone(), m.ride.peak_heave_m, m.ride.peak_accel_mps2));
             rows.push(Row {
@@ -173,9 +187,12 @@ pub fn seed001(c: &Configs) -> Result<SeedTable, Error> {
                 format!("{car} car: {crest}every wheel stays on the road in every run.")
             } else {
                 format!(
-                    "{car} car: {crest}wheels leave the road (longest time off it per run): {}. No controller changes the passive car; seed 001's PID (Table 2) acts on the body displacement only and does not see the wheels.",
-                    off_road.join(", ")
+                    "{car} car: {crest}wheels leave the road (longest time off it per run): {}. {}",
+                    off_road.join(", "),
+                    why.join(" ")
                 )
+                .trim_end()
+                .to_string()
             });
         }
         for w in figs.windows(2) {
