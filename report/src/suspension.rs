@@ -203,6 +203,11 @@ pub enum PidMeasured {
     BodyToRoad,
     /// Body displacement from its static position (estimated).
     Body,
+    /// Body heave acceleration as BODY_IMU reports it (seed 002: "the output quantity of
+    /// interest is the car body acceleration", error `e = a_ref − a`, `a_ref = 0`). On a
+    /// quarter car this is the body's acceleration; on a half or full car the heave at the
+    /// centre of gravity stands for every corner.
+    BodyAccel,
 }
 
 /// Ziegler–Nichols search on the loop the adapter itself closes (see [`PidLoopConfig`]).
@@ -230,6 +235,10 @@ pub struct PidLoopConfig {
     /// sensors and force commands) instead of taking the gains file's.
     #[serde(default)]
     pub tune_in_loop: Option<InLoopTuning>,
+    /// Actuator force bound `|u| ≤ u_max`, N (the command is clamped to it; the P-only
+    /// tuning trials stop when they reach it). Absent: the command message's range.
+    #[serde(default)]
+    pub force_limit_n: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -275,6 +284,16 @@ impl PidLoop {
             return Err(Error::Published {
                 path: path.to_path_buf(),
                 what: "loop.force_per_unit_n must be finite and > 0".into(),
+            });
+        }
+        if file
+            .pid_loop
+            .force_limit_n
+            .is_some_and(|f| !(f.is_finite() && f > 0.0))
+        {
+            return Err(Error::Published {
+                path: path.to_path_buf(),
+                what: "loop.force_limit_n must be finite and > 0".into(),
             });
         }
         Ok(Self {
@@ -415,7 +434,10 @@ impl ControlLaw for PidAdapter {
     }
     fn step(&mut self, _t: f64, frames: &SensorFrames, dt: f64) -> Commands {
         let mut f = [0.0; 4];
-        let lim = force_cmd_limit();
+        let lim = self
+            .cfg
+            .force_limit_n
+            .map_or(force_cmd_limit(), |l| l.min(force_cmd_limit()));
         self.at_limit = false;
         // The half car's plant sums the two corner commands of an axle.
         let share = if self.obs.sums_axles() { 0.5 } else { 1.0 };
@@ -426,6 +448,7 @@ impl ControlLaw for PidAdapter {
                 PidMeasured::Travel => o.deflection_m[i],
                 PidMeasured::BodyToRoad => o.deflection_m[i] + o.tire_deflection_m[i],
                 PidMeasured::Body => self.obs.corner_heave_m(i),
+                PidMeasured::BodyAccel => o.heave_accel_mps2,
             };
             if i == 0 {
                 self.last_measurement = y;

@@ -157,9 +157,33 @@ fn seed003_ziegler_nichols_and_table4() {
     let red: Vec<f64> = t.rows[..3].iter().map(|r| num(&r.seed[2])).collect();
     assert!((red[0] - 78.0).abs() < 0.5 && (red[1] - 71.0).abs() < 0.5);
     assert!((red[2] - 60.0).abs() < 0.5);
-    if !t.ranking_reproduced {
-        assert!(t.notes.iter().any(|n| n.contains("Ranking not reproduced")));
+    // Table 4's ranking on our car: the ZN PID (tuned in the loop) lowers all three peaks
+    // below passive, each measured on the run.
+    for r in &t.rows[..3] {
+        assert!(num(&r.ours[1]) < num(&r.ours[0]), "{}", r.label);
+        assert!(num(&r.ours[2]) > 0.0, "{}", r.label);
     }
+    assert!(t.ranking_reproduced);
+    // Every constraint, passive and PID: force within A·Ps, travel within ±8 cm, tire load
+    // below its static value.
+    let ratio = |prefix: &str| {
+        t.rows
+            .iter()
+            .find(|r| r.label.starts_with(prefix))
+            .unwrap_or_else(|| panic!("no row {prefix}"))
+    };
+    for prefix in ["max |u|", "max |travel|", "max dynamic"] {
+        let r = ratio(prefix);
+        for k in 0..2 {
+            let x = num(&r.ours[k]);
+            assert!((0.0..1.0).contains(&x), "{} column {k}: {x}", r.label);
+        }
+    }
+    assert!(num(&ratio("max |u|").ours[1]) > 0.0, "the PID acts");
+    assert!(t.constraints_satisfied);
+    // The force loop's critical point is the one the PID was tuned on.
+    let force = ratio("Kcr, force loop");
+    assert!(num(&force.ours[0]) > 0.0 && num(&force.ours[1]) > 0.0);
 }
 
 #[test]
