@@ -594,47 +594,51 @@ fn abs_and_levelling_laws_from_the_controllers_crate_run_when_their_inputs_are_v
         "[abs]\nlaw = \"pid-slip\"\nparams_file = \"../controllers/abs_pid_seed000.toml\"\n\
          [air_valves]\nlaw = \"levelling\"\nparams_file = \"../controllers/air_levelling.toml\"\n",
     );
-    // Ride height 2 cm low: levelling fills. Braking at 20 m/s with wheels at 50 rad/s ×
-    // 0.3 m = 15 m/s: slip 0.25 over the 0.2 target, so the ABS modulates below the demand.
+    // Ride height 2 cm low. Braking at 20 m/s with wheels at 50 rad/s × 0.3 m = 15 m/s:
+    // slip 0.25 over the 0.2 target, so the ABS modulates below the demand, and levelling
+    // holds (valves closed) while the driver brakes.
     r.plant.ride_height = -0.02;
     let mut sender = chassis_can::e2e::E2eSender::new();
-    for _ in 0..60 {
-        r.clock.advance(2 * MS);
-        let now = r.clock.now_ns();
-        r.plant.push_step(&mut r.t, now - MS / 2);
-        let p = sender
-            .encode(&messages::VehicleRef {
-                ref_speed: 20.0,
-                driver_brake_demand: 8000.0,
-            })
-            .unwrap();
-        r.t.push_rx(RxFrame::data(messages::VEHICLE_REF.id, p.as_slice(), now));
-        let w = messages::WheelSpeed {
-            wheel_speed_fl: 50.0,
-            wheel_speed_fr: 50.0,
-            wheel_speed_rl: 50.0,
-            wheel_speed_rr: 50.0,
-        };
-        // Replace the plant's 60 rad/s wheel frame with a slipping one.
-        r.t.rx
-            .retain(|f| f.id != u32::from(messages::WHEEL_SPEED.id));
-        let p = r.plant.senders[2].encode(&w).unwrap();
-        r.t.push_rx(RxFrame::data(messages::WHEEL_SPEED.id, p.as_slice(), now));
-        r.engine.tick(
-            &mut r.t,
-            &r.clock,
-            TickTiming {
-                planned_ns: now,
-                start_ns: now,
-            },
-            &mut r.ev,
-        );
-    }
+    let mut run = |r: &mut Rig, demand_kpa: f64| {
+        for _ in 0..60 {
+            r.clock.advance(2 * MS);
+            let now = r.clock.now_ns();
+            r.plant.push_step(&mut r.t, now - MS / 2);
+            let p = sender
+                .encode(&messages::VehicleRef {
+                    ref_speed: 20.0,
+                    driver_brake_demand: demand_kpa,
+                })
+                .unwrap();
+            r.t.push_rx(RxFrame::data(messages::VEHICLE_REF.id, p.as_slice(), now));
+            let w = messages::WheelSpeed {
+                wheel_speed_fl: 50.0,
+                wheel_speed_fr: 50.0,
+                wheel_speed_rl: 50.0,
+                wheel_speed_rr: 50.0,
+            };
+            // Replace the plant's 60 rad/s wheel frame with a slipping one.
+            r.t.rx
+                .retain(|f| f.id != u32::from(messages::WHEEL_SPEED.id));
+            let p = r.plant.senders[2].encode(&w).unwrap();
+            r.t.push_rx(RxFrame::data(messages::WHEEL_SPEED.id, p.as_slice(), now));
+            r.engine.tick(
+                &mut r.t,
+                &r.clock,
+                TickTiming {
+                    planned_ns: now,
+                    start_ns: now,
+                },
+                &mut r.ev,
+            );
+        }
+    };
+    run(&mut r, 8000.0);
     assert_eq!(r.engine.mode(), Mode::Active);
     let out = *r.engine.last_output();
-    assert!(
-        out.valve.iter().all(|v| *v > 0.0),
-        "levelling fills: {out:?}"
+    assert_eq!(
+        out.valve, [0.0; 4],
+        "levelling holds while braking: {out:?}"
     );
     assert!(
         out.abs_modulating.iter().all(|m| *m),
@@ -652,6 +656,13 @@ fn abs_and_levelling_laws_from_the_controllers_crate_run_when_their_inputs_are_v
             .unwrap();
     let m = <messages::AbsCmd as chassis_can::Message>::decode(&abs.data).unwrap();
     assert!(m.abs_active_fl && m.pressure_cmd_fl < 8000.0);
+    // Brake released: levelling fills the low corners.
+    run(&mut r, 0.0);
+    let out = *r.engine.last_output();
+    assert!(
+        out.valve.iter().all(|v| *v > 0.0),
+        "levelling fills: {out:?}"
+    );
     // The reference stops: ABS falls back to pass-through.
     for _ in 0..20 {
         r.tick(true);
