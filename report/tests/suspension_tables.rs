@@ -137,6 +137,51 @@ fn seed002_table1_passive_pid_mpc() {
     // The seed's figures are carried unchanged from configs/published/seed002.toml.
     assert_eq!(t.rows[0].seed[0], Cell::Num(7.682));
     assert_eq!(t.rows[8].seed[1], Cell::Num(0.332));
+    // The ranking reached on our car: the seed's PID (acceleration error, ZN in the loop) and
+    // the MPC each beat passive on both maximum and RMS body acceleration on every road.
+    let row = |label: String| t.rows.iter().find(|r| r.label == label).unwrap();
+    for road in ["sine", "step", "random"] {
+        let passive = row(format!("{road} / passive"));
+        for law in ["pid", "mpc"] {
+            let r = row(format!("{road} / {law}"));
+            for k in 0..2 {
+                assert!(
+                    num(&r.ours[k]) < num(&passive.ours[k]),
+                    "{road} / {law} column {k}"
+                );
+            }
+            // The actuated laws keep their force and travel within the limits everywhere.
+            assert!(num(&r.ours[5]) > 0.0 && num(&r.ours[5]) <= 1.0 + 1e-9);
+            assert!(num(&r.ours[6]) <= 1.0, "{road} / {law} travel");
+        }
+    }
+    // On the sine and random roads every constraint holds for the actuated laws; on the ideal
+    // step no law can keep the tire load below the static load: the tire deflects by the
+    // whole 0.035 m before anything moves, kt·h / ((ms + mu)·g) of the car file.
+    for label in [
+        "sine / pid",
+        "sine / mpc",
+        "random / passive",
+        "random / pid",
+        "random / mpc",
+    ] {
+        assert_eq!(row(label.into()).ours[8], Cell::Flag(true), "{label}");
+    }
+    let bound = 190_000.0 * 0.035 / ((290.0 + 59.0) * 9.81);
+    for law in ["passive", "pid", "mpc"] {
+        let r = row(format!("step / {law}"));
+        let tire = num(&r.ours[7]);
+        assert!(tire >= bound - 1e-3 && tire < bound + 0.05, "{law}: {tire}");
+        assert_eq!(r.ours[8], Cell::Flag(false));
+    }
+    assert!(!t.constraints_satisfied);
+    // Every run whose constraints fail is named in a note.
+    for r in &t.rows {
+        if r.ours[8] == Cell::Flag(false) {
+            let tag = format!("{}: constraint violated", r.label);
+            assert!(t.notes.iter().any(|n| n.starts_with(&tag)), "{tag}");
+        }
+    }
 }
 
 #[test]

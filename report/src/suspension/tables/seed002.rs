@@ -14,16 +14,41 @@ struct Seed002Row {
     max_displacement_m: Option<f64>,
 }
 
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Seed002Limits {
+    force_n: f64,
+    travel_m: f64,
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Seed002Published {
     source: String,
+    limits: Seed002Limits,
     row: Vec<Seed002Row>,
+}
+
+/// Dynamic over static tire load at the instant an ideal step of `height_m` reaches the wheel
+/// (the tire deflects by the whole step before anything moves): `kt·h / ((ms + mu)·g)`.
+fn step_tire_load_ratio(s: &Scenario) -> Option<f64> {
+    let (VehicleParams::QuarterLinear(p), plant::road::Profile::Step(st)) =
+        (&s.vehicle, &s.road.profile)
+    else {
+        return None;
+    };
+    let c = &p.car;
+    (st.rise_s == 0.0).then(|| {
+        c.tire_stiffness_n_per_m * st.height_m.abs()
+            / ((c.sprung_mass_kg + c.unsprung_mass_kg) * p.gravity_mps2)
+    })
 }
 
 /// Seed 002 Table 1: passive, PID (Ziegler–Nichols on the loop) and MPC on the sine, step and
 /// random road: maximum and RMS body acceleration, comfort band (ours: the ISO 2631-1 band of
-/// the Wk-weighted RMS; the seed's: its own words), maximum body displacement.
+/// the Wk-weighted RMS; the seed's: its own words), maximum body displacement, and the three
+/// constraints as ratios (peak force over u_max, peak travel over its limit, peak dynamic over
+/// static tire load; `configs/published/seed002.toml` `[limits]`).
 ///
 /// # Errors
 /// Missing or invalid files, or a run that fails.
@@ -33,8 +58,11 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
     let mut rows = Vec::new();
     let mut reproduced = true;
     let mut notes = Vec::new();
+    let mut all_ok = true;
+    let lim = pubd.limits;
     for road in ["sine", "step", "random"] {
         let s = c.scenario(&format!("seed002_{road}.toml"))?;
+        let step_bound = step_tire_load_ratio(&s);
         let mut figs = Vec::new();
         for law in ["passive", "pid", "mpc"] {
             let cfg = match law {
@@ -53,6 +81,25 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
                     what: format!("no row for {road} / {law}"),
                 })?;
             figs.push((law, m.peak_accel_mps2, m.rms_accel_mps2));
+            let force = max_corner(&r, |k| k.force_peak_n) / lim.force_n;
+            let travel = max_corner(&r, |k| k.travel_peak_m) / lim.travel_m;
+            let tire = max_corner(&r, |k| k.tire_load_ratio);
+            let ok = force <= 1.0 + 1e-9 && travel <= 1.0 && tire < 1.0;
+            if !ok {
+                all_ok = false;
+                let why = match step_bound {
+                    Some(b) if tire >= 1.0 => format!(
+                        " The ideal {road} deflects the tire by its whole height before the wheel can move: dynamic/static load {b:.3} at that instant whatever the suspension does."
+                    ),
+                    _ if law == "passive" && travel > 1.0 => {
+                        " The passive car has no actuator to hold its travel.".to_string()
+                    }
+                    _ => String::new(),
+                };
+                notes.push(format!(
+                    "{road} / {law}: constraint violated (force ratio {force:.3}, travel ratio {travel:.3}, tire-load ratio {tire:.3}).{why}"
+                ));
+            }
             rows.push(Row {
                 label: format!("{road} / {law}"),
                 ours: vec![
@@ -61,6 +108,10 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
                     m.weighted_rms_mps2.into(),
                     Cell::Text(m.comfort.clone()),
                     m.peak_heave_m.into(),
+                    force.into(),
+                    travel.into(),
+                    tire.into(),
+                    Cell::Flag(ok),
                 ],
                 seed: vec![
                     p.max_accel_mps2.into(),
@@ -68,6 +119,10 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
                     Cell::None,
                     Cell::Text(p.comfort.clone()),
                     p.max_displacement_m.into(),
+                    Cell::None,
+                    Cell::None,
+                    Cell::None,
+                    Cell::None,
                 ],
             });
         }
@@ -83,7 +138,11 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
             }
         }
     }
-    notes.push("Seed 002 does not reproduce its car's parameters: the Lin-Kanellakopoulos benchmark quarter car (configs/vehicles/seed002_quarter.toml) stands in; its random road is unspecified (ISO 8608 class D at 20 m/s here). Absolute figures therefore differ; the ranking is the comparison. The MPC runs at a 10 ms period and also tracks the body velocity and the travel (configs/controllers/mpc_seed002_table1.toml); its peak on the ideal step and the rough road is its full-force reaction, within one MPC period, to the tire-deflection jump it measures.".into());
+    notes.push(format!(
+        "Seed 002 does not reproduce its car's parameters: the Lin-Kanellakopoulos benchmark quarter car (configs/vehicles/seed002_quarter.toml) stands in; its random road is unspecified (ISO 8608 class B at 10 m/s here, the roughest on which every law keeps the wheel on the ground; configs/roads/seed002_random.toml lists the rougher ones measured). Absolute figures therefore differ; the ranking is the comparison. Limits (the seed gives none): |u| ≤ {} N, |travel| ≤ {} m, dynamic tire load below the static load.",
+        lim.force_n, lim.travel_m
+    ));
+    notes.push("The PID is the seed's (eq. 5–6: error a_ref − a on the body acceleration, output the force), tuned by Ziegler–Nichols on that loop in the loop (configs/controllers/pid_seed002_loop.toml). Fed back, the acceleration makes Kp an added body mass, so the loop's critical gain is about the body mass and its period about two loop ticks; ZN's integral of the acceleration is then a strong body-velocity (skyhook) feedback and the PID all but cancels the body acceleration. The MPC (Np 10, Nc 5, Ru 0.02, Qy 1 on the acceleration, 2 ms, Δu ±1 kN per tick; configs/controllers/mpc_seed002_table1.toml, with the input scales measured) beats passive on every road but not this PID: its move penalty, which the seed fixes at Ru 0.02, keeps it slower than a loop tuned to the edge of the bus's one-tick delay. Physics does not forbid MPC < PID; the seed's fixed weights with the seed's own PID loop do not give it on this car.".into());
     notes.push("Comfort: ours is the ISO 2631-1 band of the Wk-weighted RMS (its own column); the seed's words (good / mean / bad / very bad) are its own scale.".into());
     Ok(SeedTable {
         title: "Seed 002 Table 1: passive vs PID vs MPC, quarter car".into(),
@@ -94,10 +153,14 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
             col("Wk-weighted RMS", "m/s²"),
             col("comfort", ""),
             col("max body displacement", "m"),
+            col("max |u| / u_max", ""),
+            col("max |travel| / limit", ""),
+            col("max dynamic / static tire load", ""),
+            col("all constraints hold", ""),
         ],
         rows,
         ranking_reproduced: reproduced,
-        constraints_satisfied: true,
+        constraints_satisfied: all_ok,
         notes,
     })
 }
