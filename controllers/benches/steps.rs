@@ -147,7 +147,19 @@ fn mpc_full_car(c: &mut Criterion) {
         mpc.step(&mut s, &inp, common::LOOP_PERIOD_S).path,
         MpcPath::Solver
     );
+    // With screening and polish (mpc_full_car.toml). Cold: `reset` forgets the previous
+    // tick's active set, so the screening guess starts from nothing (one clarabel solve of 14
+    // of the 120 rows on this tick).
     c.bench_function("mpc_full_car_step_constraints_active", |b| {
+        b.iter(|| {
+            mpc.reset(&mut s);
+            mpc.initialize(&mut s, &hard, &[0.0; 4]);
+            black_box(mpc.step(&mut s, black_box(&inp), common::LOOP_PERIOD_S))
+        });
+    });
+    // Warm: the previous tick's active set (here the same tick's) starts the guess, as in a
+    // running loop (one solve of the same rows; a shorter polish).
+    c.bench_function("mpc_full_car_step_constraints_active_warm", |b| {
         b.iter(|| {
             mpc.initialize(&mut s, &hard, &[0.0; 4]);
             black_box(mpc.step(&mut s, black_box(&inp), common::LOOP_PERIOD_S))

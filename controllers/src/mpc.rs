@@ -60,6 +60,38 @@
 //! 3. otherwise `q = −ΦᵀQy·e` and `b` are written into the `clarabel` solver owned by the
 //!    state (`update_q`/`update_b`; `P` and `A` never change) and the QP is solved.
 //!
+//! # Constraint screening and polish (`solver.screening`, `solver.polish`; both off by default)
+//!
+//! Most rows of a large QP (the full car: 40 force rows, 80 travel rows) are inactive at the
+//! optimum, yet each costs the interior-point method a row of its KKT system every iteration.
+//! With **screening**, step 3 gives `clarabel` only a subset `S` of the rows: the QP is
+//! convex, so the optimum of the QP restricted to `S` is the optimum of the full QP whenever
+//! it satisfies the rows left out (it is feasible for the full QP and optimal for a
+//! relaxation of it). `S` starts as the rows `ΔU*` violates (plus the previous tick's active
+//! rows, and the polish's guess below); after each solve every row left out is checked on
+//! the result, the violated ones join `S`, and the QP is solved again until none is. The
+//! reduced QPs are built once per state with fixed row capacities (4, 8, …, 32, 40, …):
+//! every row slot dense over the decision vector, its values written per solve
+//! (`update_A`), unused slots the row `0 ≤ 1`; a set larger than the largest capacity goes
+//! to the full QP. They are posed in `v = Lᵀ·ΔU` with `H = L·Lᵀ` (precomputed):
+//! `½ΔUᵀHΔU + qᵀΔU = ½vᵀv + (L⁻¹q)ᵀv`, `A·ΔU = (A·L⁻ᵀ)·v` — the same QP with an identity
+//! Hessian, whose KKT factor over a few dense rows stays small — and are not equilibrated
+//! (their rows change every solve; the signal scales make the data O(1)).
+//!
+//! The **polish** makes the answer exact rather than accurate to the interior-point
+//! tolerance, and serves screening as a guess of the active set. From a set of working rows
+//! taken as equalities it solves the optimality conditions in closed form (a Cholesky
+//! factorisation of `Â·D⁻¹·Âᵀ`, `D` the Hessian in `v`), drops a row whose multiplier is
+//! negative or adds the most violated row, and repeats (a primal–dual active-set step) until
+//! every multiplier is `≥ 0` and every row of the **full** QP holds: those are the KKT
+//! conditions of the full QP, so the point is its optimum to rounding. Started from the rows
+//! the `clarabel` solution holds active (`z > s`), it replaces that solution; started from
+//! the previous tick's active rows (none on a cold tick) before the first solve, its active
+//! rows join `S`, so one `clarabel` solve usually suffices. A polish that does not verify
+//! (dependent rows, no settling within `2·n` steps) changes nothing: the tick keeps the
+//! `clarabel` solution. [`MpcOutput`] reports the solves, the rows of the last one, and
+//! whether the moves are polished.
+//!
 //! `clarabel` 0.11's `solve` is **not** allocation-free, and it reads the clock: its internal
 //! timers (`Timers`, a map of named sub-timers, always on; no setting disables them) call
 //! `std::time::Instant::now()` around every phase, and each `solve` re-creates the nested
@@ -71,7 +103,9 @@
 //! its buffers, the solution vectors) is preallocated. So: the unconstrained path and the
 //! "unconstrained optimum is feasible" path allocate nothing and read no clock; a tick on
 //! which a constraint is active makes that one allocation and a few clock reads inside
-//! `clarabel` (checked by the crate's allocation test). If `clarabel` fails (numerical error,
+//! `clarabel` per solve (checked by the crate's allocation test; with screening, one solve
+//! per screening round — the reduced QPs' `update_A`, the screening sets and the polish use
+//! preallocated buffers). If `clarabel` fails (numerical error,
 //! iteration limit, infeasible hard constraints) the tick falls back to `ΔU*` clipped to the
 //! input-rate and input bounds, and says so in [`MpcOutput::path`].
 
@@ -141,6 +175,16 @@ pub struct MpcSolverConfig {
     /// iterations when the problem is already well scaled by the signal scales above.
     #[serde(default = "yes")]
     pub equilibrate: bool,
+    /// Constraint screening: give `clarabel` only the rows the unconstrained optimum violates,
+    /// re-check every row on the result and add the violated ones until none is (the same
+    /// optimum as the full QP; see the module documentation). Off: every row, every solve.
+    #[serde(default)]
+    pub screening: bool,
+    /// Active-set polish: from the rows the interior-point solution holds active, solve the
+    /// QP's optimality conditions exactly and keep that solution when it is verified optimal
+    /// (every row satisfied, every multiplier ≥ 0); otherwise keep the solver's.
+    #[serde(default)]
+    pub polish: bool,
 }
 
 impl Default for MpcSolverConfig {
@@ -151,6 +195,8 @@ impl Default for MpcSolverConfig {
             skip_solver_when_feasible: true,
             iterative_refinement: true,
             equilibrate: true,
+            screening: false,
+            polish: false,
         }
     }
 }
@@ -386,8 +432,15 @@ pub struct MpcOutput {
     pub slack: f64,
     /// How the move was obtained.
     pub path: MpcPath,
-    /// Interior-point iterations (0 when the solver was not called).
+    /// Interior-point iterations (0 when the solver was not called), summed over the solves.
     pub iterations: u32,
+    /// `clarabel` solves this tick (0, 1, or with screening one per screening round).
+    pub solves: u32,
+    /// Inequality rows on `ΔU` in the last QP given to `clarabel` (without the slack row and
+    /// the unused rows of a reduced QP; 0 when the solver was not called).
+    pub qp_rows: usize,
+    /// The move sequence is the verified exact optimum of the active-set polish.
+    pub polished: bool,
 }
 
 /// A validated MPC: all horizon matrices precomputed.
@@ -425,11 +478,50 @@ pub struct Mpc {
     qp_p: CscMatrix<f64>,
     qp_a: CscMatrix<f64>,
     settings: DefaultSettings<f64>,
+    /// Rows `soft_rows` of `a_du` are the output constraints (widened by `ε` when soft).
+    soft_rows: std::ops::Range<usize>,
+    /// Constraint screening: the row capacities of the reduced QPs, ascending (empty: no
+    /// screening), their constraint patterns, and their solver settings.
+    reduced_caps: Vec<usize>,
+    reduced_a: Vec<CscMatrix<f64>>,
+    reduced_p: CscMatrix<f64>,
+    reduced_settings: DefaultSettings<f64>,
+    /// The constraint rows in the reduced QPs' variable `v = Lᵀ·ΔU` (`H = L·Lᵀ`), one per
+    /// column: `(A·L⁻ᵀ)ᵀ`, nv × m.
+    a_v_t: DMatrix<f64>,
+    /// `L⁻¹ΦᵀQy`: the reduced QPs' linear term is `−L⁻¹ΦᵀQy·e`.
+    q_v_map: DMatrix<f64>,
+    /// `L⁻ᵀ`: `ΔU = L⁻ᵀ·v`.
+    l_inv_t: DMatrix<f64>,
+}
+
+/// A reduced QP of constraint screening: `cap` slots for rows of the full QP (dense over the
+/// decision vector, so any row fits any slot; an unused slot is the row `0 ≤ 1`), then the
+/// slack row `−ε ≤ 0` when the output constraints are soft.
+struct ReducedQp {
+    cap: usize,
+    solver: DefaultSolver<f64>,
+    // `Vec` because clarabel's `update_A`/`update_b` take `&Vec<f64>` (a sized type).
+    a_nz: Vec<f64>,
+    b: Vec<f64>,
 }
 
 /// Per-instance state: previous plant state and input, workspaces, and the QP solver.
 pub struct MpcState {
     solver: Option<DefaultSolver<f64>>,
+    reduced: Vec<ReducedQp>,
+    /// Rows of the current screening set, and a flag per row of the full QP.
+    selected: Vec<usize>,
+    chosen: Vec<bool>,
+    du_try: DVector<f64>,
+    q_v: Vec<f64>,
+    /// Active-set polish: the active rows, the Gram matrix and the multipliers.
+    act: Vec<usize>,
+    gram: Vec<f64>,
+    lam: Vec<f64>,
+    v_work: DVector<f64>,
+    /// Screening: the rows active at the last screened optimum.
+    warm: Vec<usize>,
     xm: DVector<f64>,
     xm_prev: DVector<f64>,
     u_prev_s: DVector<f64>,
@@ -485,6 +577,113 @@ fn per_signal(v: &[f64], n: usize, default: f64, ok: impl Fn(f64) -> bool) -> Op
         return None;
     }
     Some(DVector::from_column_slice(v))
+}
+
+/// Row capacities of the reduced QPs of constraint screening: every fourth count up to 32,
+/// then every eighth, below `m` (each unused row slot costs as much as a used one in the
+/// KKT factor, so the steps are fine).
+fn reduced_capacities(m: usize) -> Vec<usize> {
+    let mut caps = Vec::new();
+    let mut cap = 4;
+    while cap < m {
+        caps.push(cap);
+        cap += if cap < 32 { 4 } else { 8 };
+    }
+    caps
+}
+
+/// The rows a `clarabel` solution holds active (dual above slack) into `act`: slot `i` of its
+/// QP holds row `rows[i]`, and slot `slack_slot` (if any) the slack row, reported as `m`.
+fn active_rows(
+    solver: &DefaultSolver<f64>,
+    rows: impl Iterator<Item = usize>,
+    slack_slot: Option<usize>,
+    m: usize,
+    act: &mut Vec<usize>,
+) {
+    let sol = &solver.solution;
+    act.clear();
+    for (i, r) in rows.enumerate() {
+        if sol.z[i] > sol.s[i] {
+            act.push(r);
+        }
+    }
+    if let Some(i) = slack_slot
+        && sol.z[i] > sol.s[i]
+    {
+        act.push(m);
+    }
+}
+
+/// Solver work of one tick.
+#[derive(Debug, Default, Clone, Copy)]
+struct QpTally {
+    iterations: u32,
+    solves: u32,
+    rows: usize,
+    slack: f64,
+    polished: bool,
+}
+
+/// Solves `G·x = r` in place for a symmetric positive definite `G` (n × n, column-major, both
+/// triangles; overwritten by its Cholesky factor). `false` if `G` is not numerically positive
+/// definite.
+fn cholesky_solve(g: &mut [f64], n: usize, x: &mut [f64]) -> bool {
+    let diag_max = (0..n).fold(0.0_f64, |a, i| a.max(g[i + i * n]));
+    for j in 0..n {
+        let mut d = g[j + j * n];
+        for k in 0..j {
+            d -= g[j + k * n] * g[j + k * n];
+        }
+        // (NaN fails too.)
+        if d.is_nan() || d <= 1e-12 * diag_max {
+            return false;
+        }
+        let d = d.sqrt();
+        g[j + j * n] = d;
+        for i in j + 1..n {
+            let mut v = g[i + j * n];
+            for k in 0..j {
+                v -= g[i + k * n] * g[j + k * n];
+            }
+            g[i + j * n] = v / d;
+        }
+    }
+    for i in 0..n {
+        let mut v = x[i];
+        for k in 0..i {
+            v -= g[i + k * n] * x[k];
+        }
+        x[i] = v / g[i + i * n];
+    }
+    for i in (0..n).rev() {
+        let mut v = x[i];
+        for k in i + 1..n {
+            v -= g[k + i * n] * x[k];
+        }
+        x[i] = v / g[i + i * n];
+    }
+    true
+}
+
+/// Constraint pattern of a reduced QP with `cap` row slots over `nv` moves, then the slack
+/// column and row when `soft`: every slot row dense (values written per solve), the slack
+/// row `−ε ≤ 0`.
+fn reduced_pattern(cap: usize, nv: usize, soft: bool) -> CscMatrix<f64> {
+    let n = nv + usize::from(soft);
+    let mut colptr = Vec::with_capacity(n + 1);
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    colptr.push(0);
+    for j in 0..n {
+        let rows = if j < nv { cap } else { cap + 1 };
+        for i in 0..rows {
+            rowval.push(i);
+            nzval.push(if i == cap { -1.0 } else { 0.0 });
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(cap + usize::from(soft), n, colptr, rowval, nzval)
 }
 
 /// Upper-triangular part of a dense symmetric matrix as CSC (entries that are exactly zero
@@ -824,6 +1023,37 @@ impl Mpc {
             equilibrate_enable: c.solver.equilibrate,
             ..DefaultSettings::default()
         };
+        // Reduced QPs of constraint screening (a larger set than the largest goes to the full
+        // QP). Their rows change every solve, so a scaling computed at set-up would not fit
+        // them: they are solved unequilibrated (the signal scales make the data O(1)).
+        let reduced_caps = if c.solver.screening {
+            reduced_capacities(m)
+        } else {
+            Vec::new()
+        };
+        let reduced_a = reduced_caps
+            .iter()
+            .map(|&cap| reduced_pattern(cap, nv, soft.is_some()))
+            .collect();
+        // The reduced QPs are posed in `v = Lᵀ·ΔU` with `H = L·Lᵀ`: `½ΔUᵀHΔU + qᵀΔU =
+        // ½vᵀv + (L⁻¹q)ᵀv` and `A·ΔU = (A·L⁻ᵀ)·v` — the same QP, with a diagonal Hessian,
+        // so the KKT factor of a few dense rows stays small.
+        let l_inv = chol
+            .l()
+            .solve_lower_triangular(&DMatrix::identity(nv, nv))
+            .ok_or(E::Ru)?;
+        let a_v_t = &l_inv * a_du.transpose();
+        let q_v_map = &l_inv * &phit_q;
+        let l_inv_t = l_inv.transpose();
+        let mut p_v = DMatrix::identity(n_dec, n_dec);
+        if let Some(w) = soft {
+            p_v[(nv, nv)] = w;
+        }
+        let reduced_p = dense_to_csc(&p_v, true);
+        let reduced_settings = DefaultSettings {
+            equilibrate_enable: false,
+            ..settings.clone()
+        };
 
         let mpc = Self {
             config,
@@ -850,9 +1080,20 @@ impl Mpc {
             qp_p,
             qp_a,
             settings,
+            soft_rows,
+            reduced_caps,
+            reduced_a,
+            reduced_p,
+            reduced_settings,
+            a_v_t,
+            q_v_map,
+            l_inv_t,
         };
         if m > 0 {
             mpc.build_solver().ok_or(E::SolverSetup)?;
+            for i in 0..mpc.reduced_caps.len() {
+                mpc.build_reduced(i).ok_or(E::SolverSetup)?;
+            }
         }
         Ok(mpc)
     }
@@ -877,6 +1118,353 @@ impl Mpc {
             self.settings.clone(),
         )
         .ok()
+    }
+
+    fn build_reduced(&self, i: usize) -> Option<ReducedQp> {
+        let cap = self.reduced_caps[i];
+        let a = &self.reduced_a[i];
+        let soft = self.soft();
+        let mut b = vec![1.0; a.m];
+        if soft {
+            b[cap] = 0.0;
+        }
+        let q = vec![0.0; self.qp_p.n];
+        let cones: [SupportedConeT<f64>; 1] = [NonnegativeConeT(a.m)];
+        let solver = DefaultSolver::new(
+            &self.reduced_p,
+            &q,
+            a,
+            &b,
+            &cones,
+            self.reduced_settings.clone(),
+        )
+        .ok()?;
+        Some(ReducedQp {
+            cap,
+            solver,
+            a_nz: a.nzval.clone(),
+            b,
+        })
+    }
+
+    /// Solves the full QP (every row) with `q` and `b` already in `state`; on success writes
+    /// the moves into `state.du_seq`.
+    fn solve_full(&self, state: &mut MpcState, tally: &mut QpTally) -> bool {
+        let nv = self.phi_y.ncols();
+        let Some(solver) = state.solver.as_mut() else {
+            return false;
+        };
+        if solver.update_q(&state.q).is_err() || solver.update_b(&state.b).is_err() {
+            return false;
+        }
+        solver.solve();
+        tally.solves += 1;
+        tally.iterations += solver.solution.iterations;
+        tally.rows = self.a_du.nrows();
+        if !matches!(
+            solver.solution.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ) {
+            return false;
+        }
+        state.du_seq.copy_from_slice(&solver.solution.x[..nv]);
+        tally.slack = if self.soft() {
+            solver.solution.x[nv].max(0.0)
+        } else {
+            0.0
+        };
+        if self.config.solver.polish || !state.reduced.is_empty() {
+            let m = self.a_du.nrows();
+            active_rows(solver, 0..m, self.soft().then_some(m), m, &mut state.act);
+            if self.config.solver.polish
+                && let Some(eps) = self.polish(state)
+            {
+                state.du_seq.copy_from(&state.du_try);
+                tally.slack = eps;
+                tally.polished = true;
+            }
+            state.warm.clear();
+            state.warm.extend(state.act.iter().filter(|&&r| r < m));
+        }
+        true
+    }
+
+    /// Active-set polish (the QP in `v = Lᵀ·ΔU`, decision `x = [v; ε]`, Hessian
+    /// `D = diag(I, ρ)`, linear term `q_v`), started from the working rows in `state.act`
+    /// (e.g. those the interior-point solution holds active; row index `m` is the slack row
+    /// `−ε ≤ 0`). With the
+    /// working rows `Â·x ≤ b̂` as equalities, the optimality conditions `D·x + q_v + Âᵀλ = 0`,
+    /// `Â·x = b̂` give `(Â·D⁻¹·Âᵀ)·λ = −b̂ − Â·D⁻¹·q_v` and `x = −D⁻¹·(q_v + Âᵀλ)`. A row
+    /// with a negative multiplier leaves the working set, or else the most violated row joins
+    /// it (an active-set step), until every multiplier is `≥ 0` and `x` satisfies every
+    /// row of the full QP: then `x` meets the KKT conditions of the (convex) full QP and is
+    /// its exact optimum: its moves are left in `state.du_try`, its working set (the active
+    /// rows) in `state.act`, and its slack is returned. `None` when the working set does not
+    /// settle within a few steps or its rows are dependent.
+    fn polish(&self, state: &mut MpcState) -> Option<f64> {
+        let nv = self.phi_y.ncols();
+        let m = self.a_du.nrows();
+        let rho = self.config.soft_constraint_weight.filter(|_| self.soft());
+        let inv_rho = rho.map_or(0.0, |w| 1.0 / w);
+        let q_eps = if rho.is_some() { state.q_v[nv] } else { 0.0 };
+        let n_max = nv + usize::from(rho.is_some());
+        let MpcState {
+            act,
+            gram,
+            lam,
+            q_v,
+            b,
+            du_try,
+            a_du_work,
+            v_work,
+            ..
+        } = state;
+        let qv = nalgebra::DVectorView::from_slice(&q_v[..nv], nv);
+        // Coefficient of ε in row r (0 when hard); the slack row has no `v` part.
+        let eps_coef = |r: usize| -> f64 {
+            if rho.is_some() && (r == m || self.soft_rows.contains(&r)) {
+                -1.0
+            } else {
+                0.0
+            }
+        };
+        for _ in 0..2 * n_max {
+            let na = act.len();
+            if na > n_max {
+                return None;
+            }
+            let g = &mut gram[..na * na];
+            for (i, &ri) in act.iter().enumerate() {
+                for (j, &rj) in act.iter().enumerate().take(i + 1) {
+                    let mut v = if ri < m && rj < m {
+                        self.a_v_t.column(ri).dot(&self.a_v_t.column(rj))
+                    } else {
+                        0.0
+                    };
+                    v += eps_coef(ri) * eps_coef(rj) * inv_rho;
+                    g[i + j * na] = v;
+                    g[j + i * na] = v;
+                }
+                let (b_i, aq) = if ri < m {
+                    (b[ri], self.a_v_t.column(ri).dot(&qv))
+                } else {
+                    (0.0, 0.0)
+                };
+                lam[i] = -b_i - aq - eps_coef(ri) * q_eps * inv_rho;
+            }
+            if !cholesky_solve(g, na, &mut lam[..na]) {
+                return None;
+            }
+            let lam = &lam[..na];
+            let lam_max = lam.iter().fold(0.0_f64, |a, l| a.max(l.abs()));
+            let (i_min, l_min) =
+                lam.iter().enumerate().fold(
+                    (0, f64::INFINITY),
+                    |a, (i, &l)| if l < a.1 { (i, l) } else { a },
+                );
+            if l_min < -1e-9 * (1.0 + lam_max) {
+                act.swap_remove(i_min);
+                continue;
+            }
+            // x = −D⁻¹·(q_v + Âᵀλ); ΔU = L⁻ᵀ·v.
+            v_work.copy_from(&qv);
+            let mut acc_eps = q_eps;
+            for (i, &r) in act.iter().enumerate() {
+                if r < m {
+                    v_work.axpy(lam[i], &self.a_v_t.column(r), 1.0);
+                }
+                acc_eps += lam[i] * eps_coef(r);
+            }
+            v_work.neg_mut();
+            let eps = -acc_eps * inv_rho;
+            du_try.gemv(1.0, &self.l_inv_t, v_work, 0.0);
+            a_du_work.gemv(1.0, &self.a_du, du_try, 0.0);
+            // The most violated row outside the working set.
+            let mut worst = None;
+            let mut worst_by = 0.0;
+            if rho.is_some() && eps < -1e-9 && !act.contains(&m) {
+                worst = Some(m);
+                worst_by = -eps;
+            }
+            for (r, (ax, b)) in a_du_work.iter().zip(b.iter()).enumerate() {
+                let widen = if rho.is_some() && self.soft_rows.contains(&r) {
+                    eps
+                } else {
+                    0.0
+                };
+                let by = ax - widen - b;
+                if by > 1e-9 * (1.0 + b.abs()) && by > worst_by && !act.contains(&r) {
+                    worst = Some(r);
+                    worst_by = by;
+                }
+            }
+            match worst {
+                Some(r) => act.push(r),
+                None => return Some(eps.max(0.0)),
+            }
+        }
+        None
+    }
+
+    /// Constraint screening. The QP is convex, so the optimum of the QP with a subset `S` of
+    /// the rows is the optimum of the full QP whenever it satisfies the rows left out (it is
+    /// feasible for the full QP and optimal for a relaxation of it). `S` starts as the rows
+    /// the unconstrained optimum violates (`state.a_du_work` holds `A·ΔU*`; `ε = 0`), the
+    /// previous tick's active rows and, with the polish, the active rows of a polish started
+    /// from those; each round solves the reduced QP, re-checks every row left out on its
+    /// result and adds those it violates (and the polish's guess from this result); the
+    /// first result violating none is the optimum, then polished. `false` (nothing
+    /// written to `state.du_seq`) if a solve fails or `S` outgrows the largest reduced QP:
+    /// the caller solves the full QP.
+    fn solve_screened(&self, state: &mut MpcState, tally: &mut QpTally) -> bool {
+        let m = self.a_du.nrows();
+        let nv = self.phi_y.ncols();
+        let soft = self.soft();
+        let tol = self.config.solver.tolerance;
+        state.selected.clear();
+        state.chosen.fill(false);
+        for r in 0..m {
+            if state.a_du_work[r] > state.b[r] {
+                state.selected.push(r);
+                state.chosen[r] = true;
+            }
+        }
+        // The rows active on the previous screened tick (a running loop's active set changes
+        // little from tick to tick): a guess that saves rounds, never changes the optimum.
+        for &r in &state.warm {
+            if !state.chosen[r] {
+                state.selected.push(r);
+                state.chosen[r] = true;
+            }
+        }
+        if self.config.solver.polish {
+            // A better guess: the polish started from those rows (none on a cold tick) finds
+            // the full QP's optimum when it can, and its active rows join the set.
+            state.act.clear();
+            state.act.extend_from_slice(&state.warm);
+            if self.polish(state).is_some() {
+                for &r in &state.act {
+                    if r < m && !state.chosen[r] {
+                        state.selected.push(r);
+                        state.chosen[r] = true;
+                    }
+                }
+            }
+        }
+        state.warm.clear();
+        loop {
+            let k = state.selected.len();
+            let Some(red) = state.reduced.iter_mut().find(|red| red.cap >= k) else {
+                return false;
+            };
+            let cap = red.cap;
+            for j in 0..nv {
+                let col = &mut red.a_nz[j * cap..(j + 1) * cap];
+                for (slot, &r) in col.iter_mut().zip(&state.selected) {
+                    *slot = self.a_v_t[(j, r)];
+                }
+                col[k..].fill(0.0);
+            }
+            if soft {
+                let col = &mut red.a_nz[nv * cap..nv * cap + cap];
+                for (slot, &r) in col.iter_mut().zip(&state.selected) {
+                    *slot = if self.soft_rows.contains(&r) {
+                        -1.0
+                    } else {
+                        0.0
+                    };
+                }
+                col[k..].fill(0.0);
+            }
+            for (slot, &r) in red.b.iter_mut().zip(&state.selected) {
+                *slot = state.b[r];
+            }
+            red.b[k..cap].fill(1.0);
+            let solver = &mut red.solver;
+            if solver.update_A(&red.a_nz).is_err()
+                || solver.update_q(&state.q_v).is_err()
+                || solver.update_b(&red.b).is_err()
+            {
+                return false;
+            }
+            solver.solve();
+            tally.solves += 1;
+            tally.iterations += solver.solution.iterations;
+            tally.rows = k;
+            if !matches!(
+                solver.solution.status,
+                SolverStatus::Solved | SolverStatus::AlmostSolved
+            ) {
+                return false;
+            }
+            let v = nalgebra::DVectorView::from_slice(&solver.solution.x[..nv], nv);
+            state.du_try.gemv(1.0, &self.l_inv_t, &v, 0.0);
+            let eps = if soft {
+                solver.solution.x[nv].max(0.0)
+            } else {
+                0.0
+            };
+            state.a_du_work.gemv(1.0, &self.a_du, &state.du_try, 0.0);
+            let mut added = false;
+            for r in 0..m {
+                if state.chosen[r] {
+                    continue;
+                }
+                let widen = if self.soft_rows.contains(&r) {
+                    eps
+                } else {
+                    0.0
+                };
+                let b = state.b[r];
+                if state.a_du_work[r] - widen > b + tol * (1.0 + b.abs()) {
+                    state.selected.push(r);
+                    state.chosen[r] = true;
+                    added = true;
+                }
+            }
+            if !added {
+                state.du_seq.copy_from(&state.du_try);
+                tally.slack = eps;
+                active_rows(
+                    &red.solver,
+                    state.selected[..k].iter().copied(),
+                    soft.then_some(cap),
+                    m,
+                    &mut state.act,
+                );
+                if self.config.solver.polish
+                    && let Some(eps) = self.polish(state)
+                {
+                    state.du_seq.copy_from(&state.du_try);
+                    tally.slack = eps;
+                    tally.polished = true;
+                }
+                state.warm.clear();
+                state.warm.extend(state.act.iter().filter(|&&r| r < m));
+                return true;
+            }
+            if self.config.solver.polish {
+                // Predict the rest of the active set: the polish from this result's active
+                // rows finds the full QP's optimum when it can; its active rows join the set
+                // (the next round then contains every active row, so its result passes the
+                // re-check).
+                active_rows(
+                    &red.solver,
+                    state.selected[..k].iter().copied(),
+                    soft.then_some(cap),
+                    m,
+                    &mut state.act,
+                );
+                if self.polish(state).is_some() {
+                    for &r in &state.act {
+                        if r < m && !state.chosen[r] {
+                            state.selected.push(r);
+                            state.chosen[r] = true;
+                        }
+                    }
+                }
+            }
+        }
     }
 
     /// Plant state dimension nx.
@@ -968,6 +1556,19 @@ impl Controller for Mpc {
         let m_qp = self.qp_a.m;
         MpcState {
             solver: if m_qp > 0 { self.build_solver() } else { None },
+            // Checked at construction: every reduced QP builds.
+            reduced: (0..self.reduced_caps.len())
+                .filter_map(|i| self.build_reduced(i))
+                .collect(),
+            selected: Vec::with_capacity(self.a_du.nrows()),
+            chosen: vec![false; self.a_du.nrows()],
+            du_try: DVector::zeros(self.phi_y.ncols()),
+            q_v: vec![0.0; self.qp_p.n],
+            act: Vec::with_capacity(self.a_du.nrows() + 1),
+            gram: vec![0.0; self.qp_p.n * self.qp_p.n],
+            lam: vec![0.0; self.qp_p.n],
+            v_work: DVector::zeros(self.phi_y.ncols()),
+            warm: Vec::with_capacity(self.a_du.nrows()),
             xm: DVector::zeros(self.nx),
             xm_prev: DVector::zeros(self.nx),
             u_prev_s: DVector::zeros(self.nu),
@@ -1031,8 +1632,7 @@ impl Controller for Mpc {
         } else {
             MpcPath::UnconstrainedFeasible
         };
-        let mut iterations = 0;
-        let mut slack = 0.0;
+        let mut tally = QpTally::default();
         if m > 0 {
             // b = b0 + Bu·u_prev + Bx·x
             {
@@ -1054,30 +1654,33 @@ impl Controller for Mpc {
                     let mut q = nalgebra::DVectorViewMut::from_slice(&mut state.q[..nv], nv);
                     q.gemv(-1.0, &self.phit_q, &state.e, 0.0);
                 }
-                let soft = self.soft();
-                if let Some(w) = self.config.soft_constraint_weight.filter(|_| soft) {
+                if let Some(w) = self.config.soft_constraint_weight.filter(|_| self.soft()) {
                     state.q[nv] = w;
                     state.b[m] = 0.0;
                 }
-                if let Some(solver) = state.solver.as_mut()
-                    && solver.update_q(&state.q).is_ok()
-                    && solver.update_b(&state.b).is_ok()
-                {
-                    solver.solve();
-                    iterations = solver.solution.iterations;
-                    if matches!(
-                        solver.solution.status,
-                        SolverStatus::Solved | SolverStatus::AlmostSolved
-                    ) {
-                        state.du_seq.copy_from_slice(&solver.solution.x[..nv]);
-                        if soft {
-                            slack = solver.solution.x[nv].max(0.0);
-                        }
-                        path = MpcPath::Solver;
+                if self.config.solver.screening || self.config.solver.polish {
+                    // The linear term in `v = Lᵀ·ΔU`.
+                    let mut qv = nalgebra::DVectorViewMut::from_slice(&mut state.q_v[..nv], nv);
+                    qv.gemv(-1.0, &self.q_v_map, &state.e, 0.0);
+                    if self.soft() {
+                        state.q_v[nv] = state.q[nv];
                     }
+                }
+                let screened = !feasible
+                    && !state.reduced.is_empty()
+                    && self.solve_screened(state, &mut tally);
+                if screened || self.solve_full(state, &mut tally) {
+                    path = MpcPath::Solver;
                 }
             }
         }
+        let QpTally {
+            iterations,
+            solves,
+            rows: qp_rows,
+            slack,
+            polished,
+        } = tally;
 
         // Cost of the chosen sequence: J = (e − Φ·ΔU)ᵀQ(e − Φ·ΔU) + ru·ΔUᵀΔU.
         state.resid.copy_from(&state.e);
@@ -1090,6 +1693,9 @@ impl Controller for Mpc {
             slack,
             path,
             iterations,
+            solves,
+            qp_rows,
+            polished,
             ..MpcOutput::default()
         };
         for k in 0..nu {
@@ -1111,6 +1717,7 @@ impl Controller for Mpc {
         state.u_prev_s.fill(0.0);
         state.du_seq.fill(0.0);
         state.x.fill(0.0);
+        state.warm.clear();
         state.initialized = false;
     }
 }

@@ -681,3 +681,485 @@ fn reset_makes_the_next_tick_bumpless_and_states_are_send() {
     // After a reset the first tick assumes no state increment: x = [0, 0, y].
     assert_eq!(s.augmented_state(), &[0.0, 0.0, 2.0]);
 }
+
+/// An independent reference for the full-car MPC (`mpc_full_car.toml` on seed 001's car):
+/// the QP of the module documentation built by simulating the discrete plant — predictions
+/// are linear in `ΔU`, so one simulation per move gives `Φ` and `H` column by column — and
+/// solved by `clarabel` with every row and its most accurate settings. Returns the scaled
+/// `ΔU` and the slack.
+fn full_car_reference(
+    model: &LtiModel,
+    travel: &LinearOutput,
+    cfg: &MpcConfig,
+    xm: &DVector<f64>,
+    u_prev: &[f64],
+) -> (DVector<f64>, f64) {
+    use clarabel::solver::{
+        DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
+    };
+    let (np, nc) = (cfg.np, cfg.nc);
+    let (nu, ny, nz) = (model.b.ncols(), model.c.nrows(), travel.c.nrows());
+    let nv = nc * nu;
+    let d = model.d.clone().unwrap();
+    // Scaled predictions y(k+i), z(k+i) (i = 1..=Np) and inputs u(k+j) (j < Nc) for a move
+    // sequence, by simulation: u(k+i) = u(k−1) + Σ_{j ≤ min(i, Nc−1)} Δu(k+j).
+    let predict = |du: &[f64]| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let u_at = |i: usize| -> DVector<f64> {
+            DVector::from_fn(nu, |m, _| {
+                u_prev[m]
+                    + (0..=i.min(nc - 1)).map(|j| du[j * nu + m]).sum::<f64>() * cfg.input_scale[m]
+            })
+        };
+        let mut x = xm.clone();
+        let (mut y, mut z, mut u) = (Vec::new(), Vec::new(), Vec::new());
+        for j in 0..nc {
+            u.extend(u_at(j).iter().zip(&cfg.input_scale).map(|(v, s)| v / s));
+        }
+        for i in 1..=np {
+            x = &model.a * &x + &model.b * u_at(i - 1);
+            let yi = &model.c * &x + &d * u_at(i);
+            y.extend(yi.iter().zip(&cfg.output_scale).map(|(v, s)| v / s));
+            let zi = &travel.c * &x;
+            z.extend(zi.iter().zip(&cfg.constraint_scale).map(|(v, s)| v / s));
+        }
+        (y, z, u)
+    };
+    let (y0, z0, u0) = predict(&vec![0.0; nv]);
+    let col = |base: &[f64], pert: &[f64]| -> Vec<f64> {
+        pert.iter().zip(base).map(|(p, b)| p - b).collect()
+    };
+    let mut phi_y = DMatrix::zeros(np * ny, nv);
+    let mut phi_z = DMatrix::zeros(np * nz, nv);
+    let mut phi_u = DMatrix::zeros(nc * nu, nv);
+    for j in 0..nv {
+        let mut e = vec![0.0; nv];
+        e[j] = 1.0;
+        let (y, z, u) = predict(&e);
+        phi_y.set_column(j, &DVector::from_vec(col(&y0, &y)));
+        phi_z.set_column(j, &DVector::from_vec(col(&z0, &z)));
+        phi_u.set_column(j, &DVector::from_vec(col(&u0, &u)));
+    }
+    // ½·J + ρε + ½ρε², J = qy·|Y|² + ru·|ΔU|² (setpoint 0).
+    let rho = cfg.soft_constraint_weight.unwrap();
+    let n = nv + 1;
+    let mut p = DMatrix::zeros(n, n);
+    p.view_mut((0, 0), (nv, nv))
+        .copy_from(&(phi_y.transpose() * &phi_y * cfg.qy + DMatrix::identity(nv, nv) * cfg.ru));
+    p[(nv, nv)] = rho;
+    let mut q = vec![0.0; n];
+    q[..nv].copy_from_slice((phi_y.transpose() * DVector::from_vec(y0) * cfg.qy).as_slice());
+    q[nv] = rho;
+    // Rows: ±u ≤ bound, ±z − ε ≤ bound, −ε ≤ 0.
+    let mut rows: Vec<(Vec<f64>, f64)> = Vec::new();
+    for (r, &u0r) in u0.iter().enumerate() {
+        let m = r % nu;
+        let mut a: Vec<f64> = phi_u.row(r).iter().copied().collect();
+        a.push(0.0);
+        rows.push((a.clone(), cfg.u_max[m] / cfg.input_scale[m] - u0r));
+        rows.push((
+            a.iter().map(|v| -v).collect(),
+            -cfg.u_min[m] / cfg.input_scale[m] + u0r,
+        ));
+    }
+    for (r, &z0r) in z0.iter().enumerate() {
+        let s = r % nz;
+        let mut a: Vec<f64> = phi_z.row(r).iter().copied().collect();
+        a.push(-1.0);
+        rows.push((a.clone(), cfg.z_max[s] / cfg.constraint_scale[s] - z0r));
+        let mut neg: Vec<f64> = a[..nv].iter().map(|v| -v).collect();
+        neg.push(-1.0);
+        rows.push((neg, -cfg.z_min[s] / cfg.constraint_scale[s] + z0r));
+    }
+    let mut eps_row = vec![0.0; n];
+    eps_row[nv] = -1.0;
+    rows.push((eps_row, 0.0));
+    let a = DMatrix::from_fn(rows.len(), n, |i, j| rows[i].0[j]);
+    let b: Vec<f64> = rows.iter().map(|r| r.1).collect();
+    let p_csc = csc(&p.upper_triangle());
+    let a_csc = csc(&a);
+    let settings = DefaultSettings {
+        verbose: false,
+        max_iter: 200,
+        tol_gap_abs: 1e-11,
+        tol_gap_rel: 1e-11,
+        tol_feas: 1e-11,
+        ..DefaultSettings::default()
+    };
+    let mut solver = DefaultSolver::new(
+        &p_csc,
+        &q,
+        &a_csc,
+        &b,
+        &[NonnegativeConeT(b.len())],
+        settings,
+    )
+    .unwrap();
+    solver.solve();
+    assert!(
+        matches!(solver.solution.status, SolverStatus::Solved),
+        "reference: {:?}",
+        solver.solution.status
+    );
+    let x = &solver.solution.x;
+    (DVector::from_column_slice(&x[..nv]), x[nv].max(0.0))
+}
+
+/// A dense matrix as CSC (zeros dropped).
+fn csc(m: &DMatrix<f64>) -> clarabel::algebra::CscMatrix<f64> {
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            if m[(i, j)] != 0.0 {
+                rowval.push(i);
+                nzval.push(m[(i, j)]);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    clarabel::algebra::CscMatrix::new(m.nrows(), m.ncols(), colptr, rowval, nzval)
+}
+
+/// A small deterministic generator of test states (xorshift64*), in [−1, 1).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let v = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11;
+        2.0 * (v as f64 / (1u64 << 53) as f64) - 1.0
+    }
+}
+
+/// Plans the moves of `seq` (scaled) from `xm` and checks every constraint of
+/// `mpc_full_car.toml` along the horizon: forces within ±5 kN, travels within ±0.14 m widened
+/// by the slack.
+fn assert_full_car_plan_feasible(
+    model: &LtiModel,
+    travel: &LinearOutput,
+    cfg: &MpcConfig,
+    xm: &DVector<f64>,
+    u_prev: &[f64],
+    seq: &[f64],
+    slack: f64,
+) {
+    let nu = 4;
+    let mut u = DVector::from_column_slice(u_prev);
+    let mut x = xm.clone();
+    for i in 0..cfg.np {
+        if i < cfg.nc {
+            for m in 0..nu {
+                u[m] += seq[i * nu + m] * cfg.input_scale[m];
+                assert!(
+                    u[m] <= cfg.u_max[m] + 1e-6 && u[m] >= cfg.u_min[m] - 1e-6,
+                    "u {u}"
+                );
+            }
+        }
+        x = &model.a * &x + &model.b * &u;
+        let z = &travel.c * &x;
+        for (s, zs) in z.iter().enumerate() {
+            let widen = slack * cfg.constraint_scale[s] + 1e-9;
+            assert!(
+                *zs <= cfg.z_max[s] + widen && *zs >= cfg.z_min[s] - widen,
+                "travel {s} at step {i}: {zs}"
+            );
+        }
+    }
+}
+
+#[test]
+fn full_car_screened_step_equals_the_full_qp_and_holds_every_constraint() {
+    let (model, travel) =
+        controllers::mpc::full_car_model(&common::seed001_full(), common::LOOP_PERIOD_S, &[])
+            .unwrap();
+    let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
+    assert!(cfg.solver.screening && cfg.solver.polish);
+    let mpc = Mpc::new(cfg.clone(), &model, Some(&travel)).unwrap();
+    let rows = mpc.constraint_rows();
+    assert_eq!(rows, 2 * 4 * cfg.nc + 2 * 4 * cfg.np);
+
+    // The benchmark's tick (front-left wheel 0.13 m below the body, closing fast), then
+    // random states with travels near their bounds, fast wheels and forces already applied.
+    let mut cases: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
+    let mut hard = vec![0.0; 14];
+    hard[plant::models::full::ZU[0]] = -0.13;
+    hard[plant::models::full::VZG] = 0.3;
+    hard[plant::models::full::VZU[0]] = -0.8;
+    cases.push((hard, vec![0.0; 4]));
+    let mut rng = Rng(0x5eed_0002);
+    for _ in 0..10 {
+        let mut xp = vec![0.0; 14];
+        xp[plant::models::full::ZG] = 0.03 * rng.next();
+        xp[plant::models::full::PITCH] = 0.02 * rng.next();
+        xp[plant::models::full::ROLL] = 0.02 * rng.next();
+        xp[plant::models::full::VZG] = 0.4 * rng.next();
+        for c in 0..4 {
+            xp[plant::models::full::ZU[c]] = 0.13 * rng.next();
+            xp[plant::models::full::VZU[c]] = 0.9 * rng.next();
+        }
+        let up: Vec<f64> = (0..4).map(|_| 4000.0 * rng.next()).collect();
+        cases.push((xp, up));
+    }
+
+    let (mut screened, mut discriminating) = (0, 0);
+    let mut worst = 0.0_f64;
+    for (xp, up) in &cases {
+        // A state the plant reaches from xm_prev under u_prev (the predictions' premise).
+        let xm_prev = DVector::from_column_slice(xp);
+        let xm = &model.a * &xm_prev + &model.b * DVector::from_column_slice(up);
+        let (reference, ref_slack) = full_car_reference(&model, &travel, &cfg, &xm, up);
+        let du_ref: Vec<f64> = (0..4).map(|m| reference[m] * cfg.input_scale[m]).collect();
+        let scale = du_ref.iter().fold(1.0_f64, |a, v| a.max(v.abs()));
+
+        let mut s = mpc.new_state();
+        // Cold (no remembered active set), then the same tick again with the active set the
+        // first left behind.
+        for pass in ["cold", "warm"] {
+            mpc.initialize(&mut s, xm_prev.as_slice(), up);
+            let out = mpc.step(
+                &mut s,
+                &input(xm.as_slice(), &[0.0; 3]),
+                common::LOOP_PERIOD_S,
+            );
+            let err = (0..4).fold(0.0_f64, |a, m| a.max((out.du[m] - du_ref[m]).abs())) / scale;
+            worst = worst.max(err);
+            println!(
+                "{pass}: {:?}, {} solves, {} rows of {rows}, relative error {err:.1e}",
+                out.path, out.solves, out.qp_rows
+            );
+            for m in 0..4 {
+                assert!(
+                    (out.du[m] - du_ref[m]).abs() <= 1e-6 * scale,
+                    "{pass} {xp:?}: Δu {:?} vs the full QP's {du_ref:?} ({out:?})",
+                    out.du
+                );
+            }
+            if out.path == MpcPath::Solver {
+                assert!(out.polished, "{out:?}");
+                assert!(out.qp_rows < rows && out.solves >= 1, "{out:?}");
+                assert!((out.slack - ref_slack).abs() <= 1e-6 * (1.0 + ref_slack));
+            } else {
+                assert_eq!(out.path, MpcPath::UnconstrainedFeasible);
+            }
+            assert_full_car_plan_feasible(
+                &model,
+                &travel,
+                &cfg,
+                &xm,
+                up,
+                s.delta_u_sequence(),
+                out.slack,
+            );
+            if pass == "cold" && out.path == MpcPath::Solver {
+                screened += 1;
+            }
+        }
+        // The comparison discriminates: the clipped unconstrained optimum is far from it.
+        let unconstrained = Mpc::new(
+            MpcConfig {
+                u_min: Vec::new(),
+                u_max: Vec::new(),
+                z_min: Vec::new(),
+                z_max: Vec::new(),
+                constraint_scale: Vec::new(),
+                soft_constraint_weight: None,
+                ..cfg.clone()
+            },
+            &model,
+            None,
+        )
+        .unwrap();
+        let mut su = unconstrained.new_state();
+        unconstrained.initialize(&mut su, xm_prev.as_slice(), up);
+        let free = unconstrained.step(&mut su, &input(xm.as_slice(), &[0.0; 3]), 0.002);
+        assert_eq!(free.path, MpcPath::Unconstrained);
+        let far = (0..4).any(|m| {
+            let clipped = (up[m] + free.du[m]).clamp(cfg.u_min[m], cfg.u_max[m]) - up[m];
+            (clipped - du_ref[m]).abs() > 1e-3 * scale
+        });
+        if far {
+            discriminating += 1;
+        }
+    }
+    println!("largest relative error of the first move: {worst:.1e}");
+    // Most of the states need the QP, and on them a merely clipped move would fail the check.
+    assert!(
+        screened >= 6,
+        "only {screened} of {} ticks solved a QP",
+        cases.len()
+    );
+    assert!(discriminating >= screened, "{discriminating} of {screened}");
+}
+
+#[test]
+fn full_car_screening_over_a_bump_in_closed_loop_matches_the_full_qp_every_tick() {
+    // Seed 001's full car (its linearisation, sampled at the loop period) on a 6 cm, 60 ms
+    // left-side bump, front then rear wheel 0.12 s later; the road enters through the model's
+    // road-height and road-rate columns, which the MPC does not see. Each tick the screened,
+    // polished MPC (running, so it carries its active set from tick to tick) is compared with
+    // the same tick solved as the full QP: by clarabel alone at its most accurate settings
+    // (the screened objective must not be higher), and polished (the same moves).
+    use plant::models::full::{U_ROAD, U_ROAD_RATE};
+    let params = common::seed001_full();
+    let dt = common::LOOP_PERIOD_S;
+    let (model, travel) = controllers::mpc::full_car_model(&params, dt, &[]).unwrap();
+    let car = plant::models::full::FullCar::new(&params).unwrap();
+    let ss = car.state_space();
+    let a = DMatrix::from_fn(14, 14, |i, j| ss.a[(i, j)]);
+    let b_all = DMatrix::from_fn(14, 12, |i, j| ss.b[(i, j)]);
+    let (ad, bd) = discretize_zoh(&a, &b_all, dt).unwrap();
+
+    let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
+    let mpc = Mpc::new(cfg.clone(), &model, Some(&travel)).unwrap();
+    let full = Mpc::new(
+        MpcConfig {
+            solver: MpcSolverConfig {
+                tolerance: 1e-10,
+                iterative_refinement: true,
+                equilibrate: true,
+                screening: false,
+                polish: false,
+                max_iter: 200,
+                ..cfg.solver
+            },
+            ..cfg.clone()
+        },
+        &model,
+        Some(&travel),
+    )
+    .unwrap();
+    let full_polished = Mpc::new(
+        MpcConfig {
+            solver: MpcSolverConfig {
+                screening: false,
+                ..cfg.solver
+            },
+            ..cfg.clone()
+        },
+        &model,
+        Some(&travel),
+    )
+    .unwrap();
+    let mut s = mpc.new_state();
+    let mut sf = full.new_state();
+    let mut sp = full_polished.new_state();
+    let rho = cfg.soft_constraint_weight.unwrap();
+    // The QP objective ×2: J + 2ρε + ρε².
+    let objective =
+        |o: &controllers::mpc::MpcOutput| o.cost + 2.0 * rho * o.slack + rho * o.slack.powi(2);
+
+    let bump = |t: f64| -> (f64, f64) {
+        let (h, len) = (0.06, 0.06);
+        if (0.0..len).contains(&t) {
+            let w = std::f64::consts::PI / len;
+            (0.5 * h * (1.0 - (w * t).cos()), 0.5 * h * w * (w * t).sin())
+        } else {
+            (0.0, 0.0)
+        }
+    };
+    let mut x = DVector::zeros(14);
+    let mut x_prev = x.clone();
+    let mut u = [0.0; 4];
+    let (mut solved, mut one_solve, mut polished) = (0, 0, 0);
+    let (mut worst, mut worst_ipm) = (0.0_f64, 0.0_f64);
+    for k in 0..300 {
+        let t = k as f64 * dt;
+        let out = mpc.step(&mut s, &input(x.as_slice(), &[0.0; 3]), dt);
+        // The full QP on the same tick, from the same previous state and input.
+        full.initialize(&mut sf, x_prev.as_slice(), &u);
+        let ipm = full.step(&mut sf, &input(x.as_slice(), &[0.0; 3]), dt);
+        assert_eq!(ipm.path, out.path);
+        assert!(
+            objective(&out) <= objective(&ipm) + 1e-9 * (1.0 + objective(&ipm)),
+            "tick {k}: {out:?} vs {ipm:?}"
+        );
+        full_polished.initialize(&mut sp, x_prev.as_slice(), &u);
+        let reference = full_polished.step(&mut sp, &input(x.as_slice(), &[0.0; 3]), dt);
+        let scale = reference.du.iter().fold(1.0_f64, |a, v| a.max(v.abs()));
+        let err = (0..4).fold(0.0_f64, |a, m| a.max((out.du[m] - reference.du[m]).abs())) / scale;
+        assert!(err <= 1e-6, "tick {k}: {out:?} vs {reference:?}");
+        worst = worst.max(err);
+        worst_ipm = worst_ipm
+            .max((0..4).fold(0.0_f64, |a, m| a.max((out.du[m] - ipm.du[m]).abs())) / 5000.0);
+        if out.path == MpcPath::Solver {
+            solved += 1;
+            one_solve += usize::from(out.solves == 1);
+            polished += usize::from(out.polished);
+        }
+        u.copy_from_slice(&out.u);
+        // Plant: forces, then the road under the left wheels (front, rear 0.12 s later).
+        let mut w = DVector::zeros(12);
+        for m in 0..4 {
+            w[m] = u[m];
+        }
+        let (zf, vf) = bump(t - 0.02);
+        let (zr, vr) = bump(t - 0.14);
+        for (c, (z, v)) in [(0, (zf, vf)), (2, (zr, vr))] {
+            w[U_ROAD[c]] = z;
+            w[U_ROAD_RATE[c]] = v;
+        }
+        x_prev.copy_from(&x);
+        x = &ad * &x + &bd * &w;
+    }
+    println!(
+        "{solved} of 300 ticks solved a QP, {one_solve} with one clarabel solve, {polished} \
+         polished; first move against the polished full QP: largest relative difference \
+         {worst:.1e}; against clarabel alone: {:.1} N",
+        worst_ipm * 5000.0
+    );
+    assert!(
+        solved >= 20,
+        "the bump should activate constraints: {solved}"
+    );
+    assert_eq!(polished, solved);
+}
+
+#[test]
+fn screening_and_polish_give_the_quarter_cars_optimum() {
+    // The quarter car's travel-active tick (as in fast_solver_settings_give_the_same_move_
+    // sequence), solved with screening and polish, against the full QP at clarabel's most
+    // accurate settings.
+    let qc = QuarterCar::load();
+    let model = qc.model();
+    let prev = DVector::from_row_slice(&[0.075, 0.5, 0.0, -0.5]);
+    let xm = &model.a * &prev;
+    let base: MpcConfig = common::load_config("mpc_seed002_quarter_car.toml");
+    let screened = MpcConfig {
+        solver: MpcSolverConfig {
+            screening: true,
+            polish: true,
+            ..base.solver
+        },
+        ..base.clone()
+    };
+    let accurate = MpcConfig {
+        solver: MpcSolverConfig {
+            tolerance: 1e-10,
+            iterative_refinement: true,
+            equilibrate: true,
+            ..base.solver
+        },
+        ..base
+    };
+    let mut runs = Vec::new();
+    for cfg in [screened, accurate] {
+        let mpc = Mpc::new(cfg, &model, Some(&QuarterCar::travel())).unwrap();
+        let mut s = mpc.new_state();
+        mpc.initialize(&mut s, prev.as_slice(), &[0.0]);
+        let out = mpc.step(&mut s, &input(xm.as_slice(), &[0.0]), qc.sample_time_s);
+        assert_eq!(out.path, MpcPath::Solver);
+        runs.push((out, s.delta_u_sequence().to_vec()));
+    }
+    let (screened, accurate) = (&runs[0], &runs[1]);
+    assert!(
+        screened.0.polished && screened.0.qp_rows < 2 * 5 + 2 * 10,
+        "{:?}",
+        screened.0
+    );
+    assert!(!accurate.0.polished && accurate.0.qp_rows == 2 * 5 + 2 * 10);
+    // Scaled units (kN): within a millinewton.
+    for (a, b) in screened.1.iter().zip(&accurate.1) {
+        assert_abs_diff_eq!(*a, *b, epsilon = 1e-6);
+    }
+}
