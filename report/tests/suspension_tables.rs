@@ -138,22 +138,41 @@ fn seed002_table1_passive_pid_mpc() {
     assert_eq!(t.rows[0].seed[0], Cell::Num(7.682));
     assert_eq!(t.rows[8].seed[1], Cell::Num(0.332));
     // The ranking reached on our car: the seed's PID (acceleration error, ZN in the loop) and
-    // the MPC each beat passive on both maximum and RMS body acceleration on every road.
+    // the MPC each beat passive on both maximum and RMS body acceleration on every road, and
+    // the MPC beats the PID on both on the sine and random roads and on RMS on the step.
     let row = |label: String| t.rows.iter().find(|r| r.label == label).unwrap();
+    let fig = |road: &str, law: &str, k: usize| num(&row(format!("{road} / {law}")).ours[k]);
     for road in ["sine", "step", "random"] {
-        let passive = row(format!("{road} / passive"));
         for law in ["pid", "mpc"] {
-            let r = row(format!("{road} / {law}"));
             for k in 0..2 {
                 assert!(
-                    num(&r.ours[k]) < num(&passive.ours[k]),
+                    fig(road, law, k) < fig(road, "passive", k),
                     "{road} / {law} column {k}"
                 );
             }
             // The actuated laws keep their force and travel within the limits everywhere.
+            let r = row(format!("{road} / {law}"));
             assert!(num(&r.ours[5]) > 0.0 && num(&r.ours[5]) <= 1.0 + 1e-9);
             assert!(num(&r.ours[6]) <= 1.0, "{road} / {law} travel");
         }
+    }
+    for road in ["sine", "random"] {
+        for k in 0..2 {
+            assert!(
+                fig(road, "mpc", k) < fig(road, "pid", k),
+                "{road} column {k}"
+            );
+        }
+    }
+    assert!(fig("step", "mpc", 1) < fig("step", "pid", 1));
+    // The step's MPC peak is the one pair not reproduced; its note says where it comes from.
+    if fig("step", "mpc", 0) >= fig("step", "pid", 0) {
+        assert!(!t.ranking_reproduced);
+        assert!(
+            t.notes
+                .iter()
+                .any(|n| n.starts_with("Step: the MPC's peak is"))
+        );
     }
     // On the sine and random roads every constraint holds for the actuated laws; on the ideal
     // step no law can keep the tire load below the static load: the tire deflects by the
@@ -217,14 +236,14 @@ fn seed003_ziegler_nichols_and_table4() {
             .find(|r| r.label.starts_with(prefix))
             .unwrap_or_else(|| panic!("no row {prefix}"))
     };
-    for prefix in ["max |u|", "max |travel|", "max dynamic"] {
+    for prefix in ["peak force", "peak travel", "peak dynamic"] {
         let r = ratio(prefix);
         for k in 0..2 {
             let x = num(&r.ours[k]);
             assert!((0.0..1.0).contains(&x), "{} column {k}: {x}", r.label);
         }
     }
-    assert!(num(&ratio("max |u|").ours[1]) > 0.0, "the PID acts");
+    assert!(num(&ratio("peak force").ours[1]) > 0.0, "the PID acts");
     assert!(t.constraints_satisfied);
     // The force loop's critical point is the one the PID was tuned on.
     let force = ratio("Kcr, force loop");

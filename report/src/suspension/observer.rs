@@ -11,7 +11,12 @@
 //!   `p = [−a, −a, b, b]` (pitch positive nose down), `r = [w, −w, w, −w]` (roll positive
 //!   left side up), as in the plant's full car.
 //! - Deflection rate: backward difference of the ride height through a first-order low-pass
-//!   (exact discretisation, `α = 1 − e^(−ω·dt)`); wheel velocity `żu = żs − ḋ`.
+//!   (exact discretisation, `α = 1 − e^(−ω·dt)`); wheel velocity `żu = żs − ḋ`. Optionally
+//!   (`deflection_rate_from_body_balance`, linear quarter car only) from Newton on the sprung
+//!   mass instead, `ms·z̈s = −k·d − c·ḋ + u` (seed 002's body equation), so
+//!   `ḋ = (u − k·d − ms·z̈s)/c` with the measured heave acceleration, this tick's ride height and
+//!   the force commanded last tick: no differentiator lag, and a resolution of `ms/c` times
+//!   BODY_IMU's 0.005 m/s² instead of the ride height's 0.1 mm per tick.
 //! - Dynamic tire load from the wheel's force balance (Newton on the unsprung mass):
 //!   `mu·z̈u = Fs(d) + Fd(ḋ) − u + ΔFt`, so `ΔFt = mu·z̈u − Fs(d) − Fd(ḋ) + u` with the
 //!   corner's own spring and damper laws and `u` the force commanded last tick; tire
@@ -44,6 +49,9 @@ pub struct ObserverConfig {
     pub angle_leak_hz: f64,
     /// Low-pass corner of the deflection-rate differentiator, Hz.
     pub deflection_rate_filter_hz: f64,
+    /// Linear quarter car: take the deflection rate from the body's force balance (see the
+    /// module documentation) instead of the differentiator. Ignored on other vehicles.
+    pub deflection_rate_from_body_balance: bool,
 }
 
 impl Default for ObserverConfig {
@@ -55,6 +63,7 @@ impl Default for ObserverConfig {
             heave_washout_hz: 0.05,
             angle_leak_hz: 0.05,
             deflection_rate_filter_hz: 40.0,
+            deflection_rate_from_body_balance: false,
         }
     }
 }
@@ -108,6 +117,8 @@ pub struct Observer {
     corners: [Corner; 4],
     /// Half car: the commanded axle force is the sum of its two corner commands.
     axle_sums: bool,
+    /// Linear quarter car with the body-balance deflection rate: `(ms, k, c)`.
+    body_balance: Option<(f64, f64, f64)>,
     pa: [f64; 4],
     ra: [f64; 4],
     heave: f64,
@@ -145,10 +156,23 @@ impl Observer {
             }
             VehicleParams::FullAirBraking(_) => return None,
         };
+        let body_balance = match vehicle {
+            VehicleParams::QuarterLinear(p)
+                if cfg.deflection_rate_from_body_balance && p.car.damper_ns_per_m > 0.0 =>
+            {
+                Some((
+                    p.car.sprung_mass_kg,
+                    p.car.spring_n_per_m,
+                    p.car.damper_ns_per_m,
+                ))
+            }
+            _ => None,
+        };
         Some(Self {
             cfg,
             corners,
             axle_sums,
+            body_balance,
             pa,
             ra,
             heave: 0.0,
@@ -214,6 +238,12 @@ impl Observer {
             self.out.deflection_m = d;
             self.out.deflection_rate_mps = self.d_rate;
         }
+        if let (Some((ms, k, c)), true) = (self.body_balance, self.imu_seen && self.ride_seen) {
+            // Newton on the sprung mass: ms·z̈s = −k·d − c·ḋ + u.
+            let o = &mut self.out;
+            o.deflection_rate_mps[0] =
+                (applied_n[0] - k * o.deflection_m[0] - ms * o.heave_accel_mps2) / c;
+        }
         let o = &mut self.out;
         for i in 0..4 {
             o.body_corner_velocity_mps[i] =
@@ -237,8 +267,9 @@ impl Observer {
                 } else {
                     applied_n[i]
                 };
-                let load =
-                    c.unsprung_kg * hub[i] - c.law.force(o.deflection_m[i], self.d_rate[i]) + u;
+                let load = c.unsprung_kg * hub[i]
+                    - c.law.force(o.deflection_m[i], o.deflection_rate_mps[i])
+                    + u;
                 o.tire_force_n[i] = load;
                 o.static_tire_force_n[i] = 0.0;
                 o.tire_deflection_m[i] = -load / c.tire_n_per_m;

@@ -60,9 +60,14 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
     let mut notes = Vec::new();
     let mut all_ok = true;
     let lim = pubd.limits;
+    let mut mpc_step: Option<(f64, f64, f64)> = None;
     for road in ["sine", "step", "random"] {
         let s = c.scenario(&format!("seed002_{road}.toml"))?;
         let step_bound = step_tire_load_ratio(&s);
+        let step_start = match &s.road.profile {
+            plant::road::Profile::Step(st) => Some(st.start_s),
+            _ => None,
+        };
         let mut figs = Vec::new();
         for law in ["passive", "pid", "mpc"] {
             let cfg = match law {
@@ -81,6 +86,19 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
                     what: format!("no row for {road} / {law}"),
                 })?;
             figs.push((law, m.peak_accel_mps2, m.rms_accel_mps2));
+            if let (Some(t0), "mpc") = (step_start, law) {
+                // Where the MPC's step peak is: the tick the step reaches the wheel, or later.
+                let t = r.log.column(0);
+                let a = r.log.column(2);
+                let f = r.log.corner_column("actuator_force_n", 0);
+                let k = (0..a.len())
+                    .max_by(|&i, &j| a[i].abs().total_cmp(&a[j].abs()))
+                    .unwrap_or(0);
+                let later = (0..a.len())
+                    .filter(|&i| t[i] >= t0 + 0.01)
+                    .fold(0.0_f64, |m, i| m.max(a[i].abs()));
+                mpc_step = Some((t[k] - t0, f[k], later));
+            }
             let force = max_corner(&r, |k| k.force_peak_n) / lim.force_n;
             let travel = max_corner(&r, |k| k.travel_peak_m) / lim.travel_m;
             let tire = max_corner(&r, |k| k.tire_load_ratio);
@@ -139,10 +157,16 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
         }
     }
     notes.push(format!(
-        "Seed 002 does not reproduce its car's parameters: the Lin-Kanellakopoulos benchmark quarter car (configs/vehicles/seed002_quarter.toml) stands in; its random road is unspecified (ISO 8608 class B at 10 m/s here, the roughest on which every law keeps the wheel on the ground; configs/roads/seed002_random.toml lists the rougher ones measured). Absolute figures therefore differ; the ranking is the comparison. Limits (the seed gives none): |u| ≤ {} N, |travel| ≤ {} m, dynamic tire load below the static load.",
+        "Seed 002 does not reproduce its car's parameters: the Lin-Kanellakopoulos benchmark quarter car (configs/vehicles/seed002_quarter.toml) stands in; its random road is unspecified (ISO 8608 class A at 20 m/s here: on the rougher roads measured some law lifts the wheel, configs/roads/seed002_random.toml lists them; the seed's passive RMS of 2.37 m/s² needs a road on which this car's wheel leaves the ground even passive). Absolute figures therefore differ; the ranking is the comparison. Limits (the seed gives none): |u| ≤ {} N, |travel| ≤ {} m, dynamic tire load below the static load.",
         lim.force_n, lim.travel_m
     ));
-    notes.push("The PID is the seed's (eq. 5–6: error a_ref − a on the body acceleration, output the force), tuned by Ziegler–Nichols on that loop in the loop (configs/controllers/pid_seed002_loop.toml). Fed back, the acceleration makes Kp an added body mass, so the loop's critical gain is about the body mass and its period about two loop ticks; ZN's integral of the acceleration is then a strong body-velocity (skyhook) feedback and the PID all but cancels the body acceleration. The MPC (Np 10, Nc 5, Ru 0.02, Qy 1 on the acceleration, 2 ms, Δu ±1 kN per tick; configs/controllers/mpc_seed002_table1.toml, with the input scales measured) beats passive on every road but not this PID: its move penalty, which the seed fixes at Ru 0.02, keeps it slower than a loop tuned to the edge of the bus's one-tick delay. Physics does not forbid MPC < PID; the seed's fixed weights with the seed's own PID loop do not give it on this car.".into());
+    notes.push("The PID is the seed's (eq. 5–6: error a_ref − a on the body acceleration, output the force), tuned by Ziegler–Nichols on that loop in the loop (configs/controllers/pid_seed002_loop.toml). Fed back, the acceleration makes Kp an added body mass, so the loop's critical gain is about the body mass and its period about two loop ticks; ZN's integral of the acceleration is then a strong body-velocity (skyhook) feedback. The MPC (Np 10, Nc 5, Ru 0.02, Qy 1 on the acceleration alone, at the 2 ms loop period, deflection rate from the body's force balance; configs/controllers/mpc_seed002_table1.toml, which lists the measured alternatives) predicts the acceleration from its state estimate.".into());
+    if let Some((dt, f, later)) = mpc_step {
+        notes.push(format!(
+            "Step: the MPC's peak is {:.0} ms after the step reaches the wheel, with {f:.0} N commanded in that tick; from 10 ms after the step on its acceleration stays below {later:.3} m/s². The ideal step moves the measured tire deflection by the whole 0.035 m within one tick; Wang's Δu formulation propagates that state increment Δxm as if it were the car's motion, and the first move of the optimum answers it. A rate bound on Δu lowers that peak but slows every later move (measured in the MPC file); removing it needs a change to the MPC's state increment, not to its weights.",
+            dt * 1000.0
+        ));
+    }
     notes.push("Comfort: ours is the ISO 2631-1 band of the Wk-weighted RMS (its own column); the seed's words (good / mean / bad / very bad) are its own scale.".into());
     Ok(SeedTable {
         title: "Seed 002 Table 1: passive vs PID vs MPC, quarter car".into(),
@@ -153,9 +177,9 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
             col("Wk-weighted RMS", "m/s²"),
             col("comfort", ""),
             col("max body displacement", "m"),
-            col("max |u| / u_max", ""),
-            col("max |travel| / limit", ""),
-            col("max dynamic / static tire load", ""),
+            col("peak force / u_max", ""),
+            col("peak travel / limit", ""),
+            col("peak dynamic / static tire load", ""),
             col("all constraints hold", ""),
         ],
         rows,

@@ -152,16 +152,16 @@ pub fn seed003(c: &Configs) -> Result<SeedTable, Error> {
         seed: vec![Cell::None, Cell::None, Cell::None],
     };
     rows.push(ratio_row(
-        format!("max |u| / u_max (A·Ps = {force_lim:.0} N)"),
+        format!("peak force / u_max (A·Ps = {force_lim:.0} N)"),
         pf,
         cf,
     ));
     rows.push(ratio_row(
-        format!("max |travel| / limit ({travel_lim} m)"),
+        format!("peak travel / limit ({travel_lim} m)"),
         ptr,
         ctr,
     ));
-    rows.push(ratio_row("max dynamic / static tire load".into(), pl, cl));
+    rows.push(ratio_row("peak dynamic / static tire load".into(), pl, cl));
     let zn = pubd.ziegler_nichols;
     rows.push(Row {
         label: "Kcr, spool loop (dimensionless) / Pcr (s)".into(),
