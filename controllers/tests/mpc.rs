@@ -992,26 +992,32 @@ fn full_car_screened_step_equals_the_full_qp_and_holds_every_constraint() {
     assert!(discriminating >= screened, "{discriminating} of {screened}");
 }
 
-#[test]
-fn full_car_screening_over_a_bump_in_closed_loop_matches_the_full_qp_every_tick() {
-    // Seed 001's full car (its linearisation, sampled at the loop period) on a 6 cm, 60 ms
-    // left-side bump, front then rear wheel 0.12 s later; the road enters through the model's
-    // road-height and road-rate columns, which the MPC does not see. Each tick the screened,
-    // polished MPC (running, so it carries its active set from tick to tick) is compared with
-    // the same tick solved as the full QP: by clarabel alone at its most accurate settings
-    // (the screened objective must not be higher), and polished (the same moves).
+/// Seed 001's full car (its linearisation, sampled at the MPC period `dt`) under the MPC `cfg`
+/// for `ticks` ticks on a `height`, 60 ms left-side bump, front then rear wheel 0.12 s later; the
+/// road enters through the model's road-height and road-rate columns, which the MPC does not
+/// see. Each tick the screened, polished MPC (running, so it carries its active set from tick
+/// to tick) is compared with the same tick solved as the full QP: by clarabel alone at its
+/// most accurate settings (the screened objective must not be higher), and polished (the
+/// same moves within 1e-6 relative). Returns the ticks that solved a QP, those with one
+/// clarabel solve, and the largest difference (N) from clarabel alone.
+fn full_car_bump_against_the_full_qp(
+    cfg: &MpcConfig,
+    extra: &[controllers::mpc::ExtraOutput],
+    dt: f64,
+    ticks: usize,
+    height: f64,
+) -> (usize, usize, f64) {
     use plant::models::full::{U_ROAD, U_ROAD_RATE};
     let params = common::seed001_full();
-    let dt = common::LOOP_PERIOD_S;
-    let (model, travel) = controllers::mpc::full_car_model(&params, dt, &[]).unwrap();
+    let (model, travel) = controllers::mpc::full_car_model(&params, dt, extra).unwrap();
     let car = plant::models::full::FullCar::new(&params).unwrap();
     let ss = car.state_space();
     let a = DMatrix::from_fn(14, 14, |i, j| ss.a[(i, j)]);
     let b_all = DMatrix::from_fn(14, 12, |i, j| ss.b[(i, j)]);
     let (ad, bd) = discretize_zoh(&a, &b_all, dt).unwrap();
 
-    let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
     let mpc = Mpc::new(cfg.clone(), &model, Some(&travel)).unwrap();
+    let setpoint = vec![0.0; mpc.output_dim()];
     let full = Mpc::new(
         MpcConfig {
             solver: MpcSolverConfig {
@@ -1050,7 +1056,7 @@ fn full_car_screening_over_a_bump_in_closed_loop_matches_the_full_qp_every_tick(
         |o: &controllers::mpc::MpcOutput| o.cost + 2.0 * rho * o.slack + rho * o.slack.powi(2);
 
     let bump = |t: f64| -> (f64, f64) {
-        let (h, len) = (0.06, 0.06);
+        let (h, len) = (height, 0.06);
         if (0.0..len).contains(&t) {
             let w = std::f64::consts::PI / len;
             (0.5 * h * (1.0 - (w * t).cos()), 0.5 * h * w * (w * t).sin())
@@ -1063,19 +1069,19 @@ fn full_car_screening_over_a_bump_in_closed_loop_matches_the_full_qp_every_tick(
     let mut u = [0.0; 4];
     let (mut solved, mut one_solve, mut polished) = (0, 0, 0);
     let (mut worst, mut worst_ipm) = (0.0_f64, 0.0_f64);
-    for k in 0..300 {
+    for k in 0..ticks {
         let t = k as f64 * dt;
-        let out = mpc.step(&mut s, &input(x.as_slice(), &[0.0; 3]), dt);
+        let out = mpc.step(&mut s, &input(x.as_slice(), &setpoint), dt);
         // The full QP on the same tick, from the same previous state and input.
         full.initialize(&mut sf, x_prev.as_slice(), &u);
-        let ipm = full.step(&mut sf, &input(x.as_slice(), &[0.0; 3]), dt);
+        let ipm = full.step(&mut sf, &input(x.as_slice(), &setpoint), dt);
         assert_eq!(ipm.path, out.path);
         assert!(
             objective(&out) <= objective(&ipm) + 1e-9 * (1.0 + objective(&ipm)),
             "tick {k}: {out:?} vs {ipm:?}"
         );
         full_polished.initialize(&mut sp, x_prev.as_slice(), &u);
-        let reference = full_polished.step(&mut sp, &input(x.as_slice(), &[0.0; 3]), dt);
+        let reference = full_polished.step(&mut sp, &input(x.as_slice(), &setpoint), dt);
         let scale = reference.du.iter().fold(1.0_f64, |a, v| a.max(v.abs()));
         let err = (0..4).fold(0.0_f64, |a, m| a.max((out.du[m] - reference.du[m]).abs())) / scale;
         assert!(err <= 1e-6, "tick {k}: {out:?} vs {reference:?}");
@@ -1103,16 +1109,45 @@ fn full_car_screening_over_a_bump_in_closed_loop_matches_the_full_qp_every_tick(
         x = &ad * &x + &bd * &w;
     }
     println!(
-        "{solved} of 300 ticks solved a QP, {one_solve} with one clarabel solve, {polished} \
-         polished; first move against the polished full QP: largest relative difference \
-         {worst:.1e}; against clarabel alone: {:.1} N",
+        "{solved} of {ticks} ticks solved a QP, {one_solve} with one clarabel solve, \
+         {polished} polished; first move against the polished full QP: largest relative \
+         difference {worst:.1e}; against clarabel alone: {:.1} N",
         worst_ipm * 5000.0
     );
+    assert_eq!(polished, solved);
+    (solved, one_solve, worst_ipm * 5000.0)
+}
+
+#[test]
+fn full_car_screening_over_a_bump_in_closed_loop_matches_the_full_qp_every_tick() {
+    let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
+    let (solved, one_solve, _) =
+        full_car_bump_against_the_full_qp(&cfg, &[], common::LOOP_PERIOD_S, 300, 0.06);
     assert!(
         solved >= 20,
         "the bump should activate constraints: {solved}"
     );
-    assert_eq!(polished, solved);
+    assert!(one_solve * 10 >= solved * 9, "{one_solve} of {solved}");
+}
+
+#[test]
+fn screening_on_the_loop_configuration_matches_the_full_qp_every_tick() {
+    // mpc_full_car_loop.toml (its MPC period and tracked body velocities; the two keys the
+    // MPC itself does not read are the loop's) with screening and polish turned on. Its
+    // gentler tuning needs a 15 cm bump to reach the travel and force bounds.
+    let path = common::configs_dir().join("mpc_full_car_loop.toml");
+    let mut doc: toml::Table = std::fs::read_to_string(path).unwrap().parse().unwrap();
+    let dt = doc.remove("sample_time_s").unwrap().as_float().unwrap();
+    let extra: Vec<controllers::mpc::ExtraOutput> =
+        doc.remove("extra_outputs").unwrap().try_into().unwrap();
+    let mut cfg: MpcConfig = doc.try_into().unwrap();
+    cfg.solver.screening = true;
+    cfg.solver.polish = true;
+    let (solved, _, _) = full_car_bump_against_the_full_qp(&cfg, &extra, dt, 60, 0.15);
+    assert!(
+        solved >= 5,
+        "the bump should activate constraints: {solved}"
+    );
 }
 
 #[test]
