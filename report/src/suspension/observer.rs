@@ -297,3 +297,59 @@ impl Observer {
         &self.out
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use plant::scenario::{Runner, Scenario};
+
+    /// RMS error of the observer's deflection rate against the plant's true one over seed
+    /// 002's sine road, the actuator commanding a force that varies (so `u` matters).
+    fn deflection_rate_rms_error(cfg: ObserverConfig) -> f64 {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let s = Scenario::load(root.join("configs/scenarios/seed002_sine.toml")).unwrap();
+        let mut obs = Observer::new(&s.vehicle, cfg).unwrap();
+        let mut runner = Runner::new(&s, false).unwrap();
+        let mut frames = SensorFrames::default();
+        let dt = runner.dt();
+        let mut applied = [0.0; 4];
+        let (mut sum, mut n) = (0.0, 0_u32);
+        while !runner.done() {
+            runner.sense(&mut frames);
+            let est = obs.update(&frames, &applied, dt).deflection_rate_mps[0];
+            let t = runner.time();
+            applied[0] = 300.0 * (7.0 * t).sin();
+            runner.apply(&plant::scenario::Commands {
+                force_n: applied,
+                ..plant::scenario::Commands::default()
+            });
+            let col = plant::scenario::LOG_COLUMNS.len()
+                + plant::scenario::LOG_CORNER_COLUMNS
+                    .iter()
+                    .position(|c| *c == "deflection_rate_mps")
+                    .unwrap();
+            let truth = runner.log().rows.last().unwrap()[col];
+            if t > 0.5 {
+                sum += (est - truth).powi(2);
+                n += 1;
+            }
+            runner.advance();
+        }
+        (sum / f64::from(n)).sqrt()
+    }
+
+    #[test]
+    fn body_balance_tracks_the_deflection_rate_closer_than_the_differentiator() {
+        let diff = deflection_rate_rms_error(ObserverConfig::default());
+        let balance = deflection_rate_rms_error(ObserverConfig {
+            deflection_rate_from_body_balance: true,
+            ..ObserverConfig::default()
+        });
+        println!(
+            "deflection-rate RMS error: differentiator {diff:.4} m/s, body balance {balance:.4} m/s"
+        );
+        // The sine road drives the deflection rate to about 0.5 m/s.
+        assert!(balance < 0.5 * diff, "{balance} vs {diff}");
+        assert!(balance < 0.01, "{balance}");
+    }
+}

@@ -160,7 +160,17 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
         "Seed 002 does not reproduce its car's parameters: the Lin-Kanellakopoulos benchmark quarter car (configs/vehicles/seed002_quarter.toml) stands in; its random road is unspecified (ISO 8608 class A at 20 m/s here: on the rougher roads measured some law lifts the wheel, configs/roads/seed002_random.toml lists them; the seed's passive RMS of 2.37 m/s² needs a road on which this car's wheel leaves the ground even passive). Absolute figures therefore differ; the ranking is the comparison. Limits (the seed gives none): |u| ≤ {} N, |travel| ≤ {} m, dynamic tire load below the static load.",
         lim.force_n, lim.travel_m
     ));
-    notes.push("The PID is the seed's (eq. 5–6: error a_ref − a on the body acceleration, output the force), tuned by Ziegler–Nichols on that loop in the loop (configs/controllers/pid_seed002_loop.toml). Fed back, the acceleration makes Kp an added body mass, so the loop's critical gain is about the body mass and its period about two loop ticks; ZN's integral of the acceleration is then a strong body-velocity (skyhook) feedback. The MPC (Np 10, Nc 5, Ru 0.02, Qy 1 on the acceleration alone, at the 2 ms loop period, deflection rate from the body's force balance; configs/controllers/mpc_seed002_table1.toml, which lists the measured alternatives) predicts the acceleration from its state estimate.".into());
+    let pid_loop = PidLoop::load(&c.controller("pid_seed002_loop.toml"))?;
+    let cp = pid_loop.critical_point(&c.scenario("seed002_sine.toml")?)?;
+    let cp_text = cp.map_or(String::new(), |cp| {
+        format!(
+            " (measured: Kcr {:.1} kg, Pcr {:.2} ms; Kp = 0.6·Kcr, Ki = Kp/(0.5·Pcr) = {:.0} N·s/m)",
+            cp.kcr,
+            cp.pcr_s * 1000.0,
+            0.6 * cp.kcr / (0.5 * cp.pcr_s)
+        )
+    });
+    notes.push(format!("The PID is the seed's (eq. 5–6: error a_ref − a on the body acceleration, output the force), tuned by Ziegler–Nichols on that loop in the loop (configs/controllers/pid_seed002_loop.toml). Fed back, the acceleration makes Kp an added body mass, so the loop's critical gain is about the body mass and its period about two loop ticks{cp_text}; ZN's integral of the acceleration is then a strong body-velocity (skyhook) feedback. The MPC (Np 10, Nc 5, Ru 0.02, Qy 1 on the acceleration alone, at the 2 ms loop period, deflection rate from the body's force balance; configs/controllers/mpc_seed002_table1.toml, which lists the measured alternatives) predicts the acceleration from its state estimate."));
     if let Some((dt, f, later)) = mpc_step {
         notes.push(format!(
             "Step: the MPC's peak is {:.0} ms after the step reaches the wheel, with {f:.0} N commanded in that tick; from 10 ms after the step on its acceleration stays below {later:.3} m/s². The ideal step moves the measured tire deflection by the whole 0.035 m within one tick; Wang's Δu formulation propagates that state increment Δxm as if it were the car's motion, and the first move of the optimum answers it. A rate bound on Δu lowers that peak but slows every later move (measured in the MPC file); removing it needs a change to the MPC's state increment, not to its weights.",
