@@ -172,9 +172,13 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
     });
     notes.push(format!("The PID is the seed's (eq. 5–6: error a_ref − a on the body acceleration, output the force), tuned by Ziegler–Nichols on that loop in the loop (configs/controllers/pid_seed002_loop.toml). Fed back, the acceleration makes Kp an added body mass, so the loop's critical gain is about the body mass and its period about two loop ticks{cp_text}; ZN's integral of the acceleration is then a strong body-velocity (skyhook) feedback. The MPC (Np 10, Nc 5, Ru 0.02, Qy 1 on the acceleration alone, at the 2 ms loop period, deflection rate from the body's force balance; configs/controllers/mpc_seed002_table1.toml, which lists the measured alternatives) predicts the acceleration from its state estimate."));
     if let Some((dt, f, later)) = mpc_step {
+        let when = if dt < 0.5e-3 {
+            "in the tick the step reaches the wheel".to_string()
+        } else {
+            format!("{:.0} ms after the step reaches the wheel", dt * 1000.0)
+        };
         notes.push(format!(
-            "Step: the MPC's peak is {:.0} ms after the step reaches the wheel, with {f:.0} N commanded in that tick; from 10 ms after the step on its acceleration stays below {later:.3} m/s². The ideal step moves the measured tire deflection by the whole 0.035 m within one tick; Wang's Δu formulation propagates that state increment Δxm as if it were the car's motion, and the first move of the optimum answers it. A rate bound on Δu lowers that peak but slows every later move (measured in the MPC file); removing it needs a change to the MPC's state increment, not to its weights.",
-            dt * 1000.0
+            "Step: the MPC's peak is {when}, with {f:.0} N commanded in that tick; from 10 ms after the step on its acceleration stays below {later:.3} m/s². The ideal step moves the measured tire deflection by the whole 0.035 m within one tick, and Wang's Δu formulation predicts the next state increments from that one through Am, as if the tire deflection went on changing by about as much every tick; the optimum's first move answers that prediction. A rate bound on Δu lowers the peak but slows every later move (measured in the MPC file); removing it needs the MPC to form its state increment against its own one-step prediction (so a road jump enters through the measured output, not through Δxm), a change to the MPC, not to its weights."
         ));
     }
     notes.push("Comfort: ours is the ISO 2631-1 band of the Wk-weighted RMS (its own column); the seed's words (good / mean / bad / very bad) are its own scale.".into());
