@@ -148,7 +148,7 @@ fn mpc_full_car(c: &mut Criterion) {
         MpcPath::Solver
     );
     // With screening and polish (mpc_full_car.toml). Cold: `reset` forgets the previous
-    // tick's active set, so the screening guess starts from nothing (one clarabel solve of 14
+    // tick's active set, so the screening guess starts from nothing (one clarabel solve of 6
     // of the 120 rows on this tick).
     c.bench_function("mpc_full_car_step_constraints_active", |b| {
         b.iter(|| {

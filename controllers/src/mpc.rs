@@ -67,9 +67,10 @@
 //! With **screening**, step 3 gives `clarabel` only a subset `S` of the rows: the QP is
 //! convex, so the optimum of the QP restricted to `S` is the optimum of the full QP whenever
 //! it satisfies the rows left out (it is feasible for the full QP and optimal for a
-//! relaxation of it). `S` starts as the rows `ΔU*` violates (plus the previous tick's active
-//! rows, and the polish's guess below); after each solve every row left out is checked on
-//! the result, the violated ones join `S`, and the QP is solved again until none is. The
+//! relaxation of it). `S` starts as a guess: the rows `ΔU*` violates and the previous
+//! tick's active rows, or with the polish its guess below; after each solve every row left
+//! out is checked on the result, the violated ones join `S`, and the QP is solved again
+//! until none is (at most four rounds, then the full QP). The
 //! reduced QPs are built once per state with fixed row capacities (4, 8, …, 32, 40, …):
 //! every row slot dense over the decision vector, its values written per solve
 //! (`update_A`), unused slots the row `0 ≤ 1`; a set larger than the largest capacity goes
@@ -85,9 +86,11 @@
 //! negative or adds the most violated row, and repeats (a primal–dual active-set step) until
 //! every multiplier is `≥ 0` and every row of the **full** QP holds: those are the KKT
 //! conditions of the full QP, so the point is its optimum to rounding. Started from the rows
-//! the `clarabel` solution holds active (`z > s`), it replaces that solution; started from
-//! the previous tick's active rows (none on a cold tick) before the first solve, its active
-//! rows join `S`, so one `clarabel` solve usually suffices. A polish that does not verify
+//! the `clarabel` solution holds active (`z > s`), it replaces that solution. Started before
+//! the first solve from the previous tick's active rows (none on a cold tick), its active
+//! rows are the guess `S`: `clarabel` then solves the QP on just those rows, its result must
+//! pass the re-check of every row like any other, and one solve usually suffices (always, on
+//! the tests' random states and bump runs). A polish that does not verify
 //! (dependent rows, no settling within `2·n` steps) changes nothing: the tick keeps the
 //! `clarabel` solution. [`MpcOutput`] reports the solves, the rows of the last one, and
 //! whether the moves are polished.
@@ -493,6 +496,9 @@ pub struct Mpc {
     q_v_map: DMatrix<f64>,
     /// `L⁻ᵀ`: `ΔU = L⁻ᵀ·v`.
     l_inv_t: DMatrix<f64>,
+    /// Polish: `Â·D⁻¹·Âᵀ` over every row and the slack row (index m), (m+1)², when the polish
+    /// is on (else empty).
+    gram_all: DMatrix<f64>,
 }
 
 /// A reduced QP of constraint screening: `cap` slots for rows of the full QP (dense over the
@@ -520,6 +526,8 @@ pub struct MpcState {
     gram: Vec<f64>,
     lam: Vec<f64>,
     v_work: DVector<f64>,
+    /// Polish: `A·L⁻ᵀ·q_v` per row, this tick.
+    aq: DVector<f64>,
     /// Screening: the rows active at the last screened optimum.
     warm: Vec<usize>,
     xm: DVector<f64>,
@@ -614,6 +622,10 @@ fn active_rows(
         act.push(m);
     }
 }
+
+/// Screening rounds before a tick gives up and solves the full QP (bounds the tick's time;
+/// one round is the rule, measured).
+const MAX_SCREENING_ROUNDS: usize = 4;
 
 /// Solver work of one tick.
 #[derive(Debug, Default, Clone, Copy)]
@@ -1050,6 +1062,21 @@ impl Mpc {
             p_v[(nv, nv)] = w;
         }
         let reduced_p = dense_to_csc(&p_v, true);
+        // Polish: row r of the QP in [v; ε] is [a_v_t column r, c_r] (c_r = −1 on the soft
+        // rows and the slack row), so Â·D⁻¹·Âᵀ = WᵀW with column r of W [a_v_t column r;
+        // c_r/√ρ].
+        let gram_all = if c.solver.polish {
+            let mut w = DMatrix::zeros(nv + 1, m + 1);
+            w.view_mut((0, 0), (nv, m)).copy_from(&a_v_t);
+            if let Some(rho) = soft {
+                for r in soft_rows.clone().chain(std::iter::once(m)) {
+                    w[(nv, r)] = -1.0 / rho.sqrt();
+                }
+            }
+            w.transpose() * w
+        } else {
+            DMatrix::zeros(0, 0)
+        };
         let reduced_settings = DefaultSettings {
             equilibrate_enable: false,
             ..settings.clone()
@@ -1088,6 +1115,7 @@ impl Mpc {
             a_v_t,
             q_v_map,
             l_inv_t,
+            gram_all,
         };
         if m > 0 {
             mpc.build_solver().ok_or(E::SolverSetup)?;
@@ -1208,6 +1236,10 @@ impl Mpc {
         let inv_rho = rho.map_or(0.0, |w| 1.0 / w);
         let q_eps = if rho.is_some() { state.q_v[nv] } else { 0.0 };
         let n_max = nv + usize::from(rho.is_some());
+        if state.act.len() > n_max {
+            // More rows than the interior-point solution could hold independent: start afresh.
+            state.act.clear();
+        }
         let MpcState {
             act,
             gram,
@@ -1217,6 +1249,7 @@ impl Mpc {
             du_try,
             a_du_work,
             v_work,
+            aq: aq_all,
             ..
         } = state;
         let qv = nalgebra::DVectorView::from_slice(&q_v[..nv], nv);
@@ -1235,18 +1268,11 @@ impl Mpc {
             }
             let g = &mut gram[..na * na];
             for (i, &ri) in act.iter().enumerate() {
-                for (j, &rj) in act.iter().enumerate().take(i + 1) {
-                    let mut v = if ri < m && rj < m {
-                        self.a_v_t.column(ri).dot(&self.a_v_t.column(rj))
-                    } else {
-                        0.0
-                    };
-                    v += eps_coef(ri) * eps_coef(rj) * inv_rho;
-                    g[i + j * na] = v;
-                    g[j + i * na] = v;
+                for (j, &rj) in act.iter().enumerate() {
+                    g[i + j * na] = self.gram_all[(ri, rj)];
                 }
                 let (b_i, aq) = if ri < m {
-                    (b[ri], self.a_v_t.column(ri).dot(&qv))
+                    (b[ri], aq_all[ri])
                 } else {
                     (0.0, 0.0)
                 };
@@ -1308,14 +1334,12 @@ impl Mpc {
 
     /// Constraint screening. The QP is convex, so the optimum of the QP with a subset `S` of
     /// the rows is the optimum of the full QP whenever it satisfies the rows left out (it is
-    /// feasible for the full QP and optimal for a relaxation of it). `S` starts as the rows
-    /// the unconstrained optimum violates (`state.a_du_work` holds `A·ΔU*`; `ε = 0`), the
-    /// previous tick's active rows and, with the polish, the active rows of a polish started
-    /// from those; each round solves the reduced QP, re-checks every row left out on its
+    /// feasible for the full QP and optimal for a relaxation of it). `S` starts as a guess
+    /// (below); each round solves the reduced QP, re-checks every row left out on its
     /// result and adds those it violates (and the polish's guess from this result); the
     /// first result violating none is the optimum, then polished. `false` (nothing
-    /// written to `state.du_seq`) if a solve fails or `S` outgrows the largest reduced QP:
-    /// the caller solves the full QP.
+    /// written to `state.du_seq`) if a solve fails, `S` outgrows the largest reduced QP or
+    /// the rounds run out: the caller solves the full QP.
     fn solve_screened(&self, state: &mut MpcState, tally: &mut QpTally) -> bool {
         let m = self.a_du.nrows();
         let nv = self.phi_y.ncols();
@@ -1323,36 +1347,43 @@ impl Mpc {
         let tol = self.config.solver.tolerance;
         state.selected.clear();
         state.chosen.fill(false);
-        for r in 0..m {
-            if state.a_du_work[r] > state.b[r] {
-                state.selected.push(r);
-                state.chosen[r] = true;
-            }
-        }
-        // The rows active on the previous screened tick (a running loop's active set changes
-        // little from tick to tick): a guess that saves rounds, never changes the optimum.
-        for &r in &state.warm {
-            if !state.chosen[r] {
-                state.selected.push(r);
-                state.chosen[r] = true;
-            }
-        }
+        // The guess (never changes the optimum, only the rounds it takes): with the polish,
+        // the active rows of a polish started from the previous screened tick's active rows
+        // (a running loop's active set changes little from tick to tick; none on a cold
+        // tick), when it reaches the full QP's optimum; otherwise the rows `ΔU*` violates and
+        // the previous tick's active rows.
+        let mut guessed = false;
         if self.config.solver.polish {
-            // A better guess: the polish started from those rows (none on a cold tick) finds
-            // the full QP's optimum when it can, and its active rows join the set.
             state.act.clear();
             state.act.extend_from_slice(&state.warm);
             if self.polish(state).is_some() {
                 for &r in &state.act {
-                    if r < m && !state.chosen[r] {
+                    if r < m {
                         state.selected.push(r);
                         state.chosen[r] = true;
                     }
                 }
+                guessed = true;
+            }
+        }
+        if !guessed {
+            // `state.du_seq` still holds ΔU* (the polish used `a_du_work`).
+            state.a_du_work.gemv(1.0, &self.a_du, &state.du_seq, 0.0);
+            for r in 0..m {
+                if state.a_du_work[r] > state.b[r] {
+                    state.selected.push(r);
+                    state.chosen[r] = true;
+                }
+            }
+            for &r in &state.warm {
+                if !state.chosen[r] {
+                    state.selected.push(r);
+                    state.chosen[r] = true;
+                }
             }
         }
         state.warm.clear();
-        loop {
+        for _ in 0..MAX_SCREENING_ROUNDS {
             let k = state.selected.len();
             let Some(red) = state.reduced.iter_mut().find(|red| red.cap >= k) else {
                 return false;
@@ -1465,6 +1496,7 @@ impl Mpc {
                 }
             }
         }
+        false
     }
 
     /// Plant state dimension nx.
@@ -1568,6 +1600,7 @@ impl Controller for Mpc {
             gram: vec![0.0; self.qp_p.n * self.qp_p.n],
             lam: vec![0.0; self.qp_p.n],
             v_work: DVector::zeros(self.phi_y.ncols()),
+            aq: DVector::zeros(self.a_du.nrows()),
             warm: Vec::with_capacity(self.a_du.nrows()),
             xm: DVector::zeros(self.nx),
             xm_prev: DVector::zeros(self.nx),
@@ -1664,6 +1697,10 @@ impl Controller for Mpc {
                     qv.gemv(-1.0, &self.q_v_map, &state.e, 0.0);
                     if self.soft() {
                         state.q_v[nv] = state.q[nv];
+                    }
+                    if self.config.solver.polish {
+                        let qv = nalgebra::DVectorView::from_slice(&state.q_v[..nv], nv);
+                        state.aq.gemv_tr(1.0, &self.a_v_t, &qv, 0.0);
                     }
                 }
                 let screened = !feasible

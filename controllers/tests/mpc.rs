@@ -1198,3 +1198,94 @@ fn screening_and_polish_give_the_quarter_cars_optimum() {
         assert_abs_diff_eq!(*a, *b, epsilon = 1e-6);
     }
 }
+
+#[test]
+fn screening_and_polish_on_wangs_plant_hard_and_soft_bounds() {
+    let with = |cfg: MpcConfig| MpcConfig {
+        solver: MpcSolverConfig {
+            screening: true,
+            polish: true,
+            ..cfg.solver
+        },
+        ..cfg
+    };
+    let model = wang_model();
+    let (_, _, f, phi) = wang_f_phi(&model, 20, 4);
+    let rs = DVector::from_element(20, 1.0);
+
+    // Hard input bounds (8 rows), against the projected-gradient oracle: exact to its
+    // accuracy, where clarabel alone is within 1e-5.
+    let x = DVector::from_row_slice(&[0.1, 0.2, 0.3]);
+    let cfg = with(MpcConfig {
+        u_min: vec![-0.1],
+        u_max: vec![0.1],
+        ..wang_config()
+    });
+    let mpc = Mpc::new(cfg, &model, None).unwrap();
+    let mut s = mpc.new_state();
+    mpc.initialize(&mut s, &XM_PREV, &[0.0]);
+    let out = mpc.step(&mut s, &input(&XM, &[1.0]), 1.0);
+    assert!(out.path == MpcPath::Solver && out.polished, "{out:?}");
+    let oracle = projected_gradient_levels(&f, &phi, &x, &rs, 0.2, (-0.1, 0.1));
+    for (a, b) in s.delta_u_sequence().iter().zip(oracle.iter()) {
+        assert_abs_diff_eq!(*a, *b, epsilon = 1e-9);
+    }
+
+    // A hard output bound (20 rows): on the bound, not above it.
+    let position = LinearOutput {
+        c: DMatrix::from_row_slice(1, 2, &[1.0, 0.0]),
+        d: None,
+    };
+    let x0 = DVector::zeros(3);
+    let free = closed_form(&f, &phi, &x0, &rs, 0.2);
+    let z_max = 0.8 * (&f * &x0 + &phi * &free).max();
+    let mpc = Mpc::new(
+        with(MpcConfig {
+            z_max: vec![z_max],
+            ..wang_config()
+        }),
+        &model,
+        Some(&position),
+    )
+    .unwrap();
+    let mut s = mpc.new_state();
+    mpc.initialize(&mut s, &[0.0, 0.0], &[0.0]);
+    let out = mpc.step(&mut s, &input(&[0.0, 0.0], &[1.0]), 1.0);
+    assert!(out.path == MpcPath::Solver && out.polished, "{out:?}");
+    assert!(out.qp_rows < 20, "{out:?}");
+    let z = &f * &x0 + &phi * DVector::from_row_slice(s.delta_u_sequence());
+    assert!(
+        z.max() <= z_max + 1e-12 && z.max() >= z_max - 1e-12,
+        "{} vs {z_max}",
+        z.max()
+    );
+
+    // Infeasible hard bounds still fall back; soft ones use the slack and brake fully.
+    let (xm_prev, xm) = ([1.0, 0.5], [1.5, 0.5]);
+    let hard = with(MpcConfig {
+        u_min: vec![-0.1],
+        u_max: vec![0.1],
+        z_max: vec![1.0],
+        ..wang_config()
+    });
+    for (cfg, path) in [
+        (hard.clone(), MpcPath::Fallback),
+        (
+            MpcConfig {
+                soft_constraint_weight: Some(100.0),
+                ..hard
+            },
+            MpcPath::Solver,
+        ),
+    ] {
+        let mpc = Mpc::new(cfg, &model, Some(&position)).unwrap();
+        let mut s = mpc.new_state();
+        mpc.initialize(&mut s, &xm_prev, &[0.0]);
+        let out = mpc.step(&mut s, &input(&xm, &[0.0]), 1.0);
+        assert_eq!(out.path, path, "{out:?}");
+        if path == MpcPath::Solver {
+            assert!(out.slack > 0.0 && out.polished, "{out:?}");
+            assert_abs_diff_eq!(out.u[0], -0.1, epsilon = 1e-12);
+        }
+    }
+}
