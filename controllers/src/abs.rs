@@ -3,11 +3,14 @@
 //! * [`slip`]: braking slip `S = 1 − ω·Rw/Ux` (seed 000's wheel model), guarded at low speed;
 //! * [`AbsPid`]: PID slip control to the target slip 0.2 (seed 000: `Es = 0.2 − S`,
 //!   `u = Kp·e + Ki·∫e + Kd·ė`), one loop per wheel, the pressure command never above the
-//!   driver's demand, optionally shaped by the IT2 fuzzy braking track (seed 000 Table 2b),
-//!   optionally with the slip loop closed on the wheel-speed error (gain scheduling on
-//!   speed) and the slip target scheduled on the identified surface ([`SlipSchedule`]);
+//!   driver's demand and optionally rate-limited inside the loop (the anti-windup then knows
+//!   the command that is sent), optionally shaped by the IT2 fuzzy braking track (seed 000
+//!   Table 2b), optionally with the slip loop closed on the wheel-speed error (gain
+//!   scheduling on speed) and the slip target scheduled on the identified surface
+//!   ([`SlipSchedule`], with the reference speed bridged between its frames);
 //! * [`RuleAbs`]: a rule-based (phase/threshold) baseline in the style of the classic Bosch
-//!   cycle — pressure build, hold, release on slip and wheel-deceleration thresholds;
+//!   cycle — pressure build, hold, release on slip and wheel-deceleration thresholds, on a
+//!   low-passed wheel speed;
 //! * [`Levelling`]: air-spring ride-height levelling with a hysteresis deadband → valve
 //!   command in `[−1, 1]` per corner.
 //!
@@ -64,6 +67,52 @@ impl Differentiator {
     }
 }
 
+/// The vehicle reference speed between its frames.
+///
+/// VEHICLE_REF comes every 10 ms, the loop runs every 2 ms: the loop sees each sample held
+/// for several ticks, a staircase. Differentiated tick by tick that staircase reads as
+/// deceleration spikes at every new frame, and the slip `S = 1 − ω·Rw/Ux` computed against
+/// a held `Ux` saws by `|U̇x|·T/Ux` (0.5 % at 17 m/s, 3 % at 3 m/s on dry asphalt). A new
+/// sample is a changed value (while braking the speed changes by far more than the signal's
+/// resolution per frame); its rate is taken over the time since the previous sample and
+/// low-pass filtered (time constant `tf`, exact for the sample interval), and between samples
+/// the speed is extrapolated along that rate for at most `tf`. Without changes (steady speed,
+/// standstill) the estimate is the held value.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct ReferenceSpeed {
+    last: f64,
+    age: f64,
+    rate: f64,
+    primed: bool,
+}
+
+impl ReferenceSpeed {
+    /// Returns the estimated speed and its filtered rate (m/s, m/s²).
+    fn update(&mut self, ux: f64, dt: f64, tf: f64) -> (f64, f64) {
+        let h = if dt_ok(dt) { dt } else { 0.0 };
+        if !self.primed {
+            *self = Self {
+                last: ux,
+                age: 0.0,
+                rate: 0.0,
+                primed: true,
+            };
+        } else if ux != self.last {
+            let span = self.age + h;
+            if span > 0.0 {
+                let a = (-span / tf).exp();
+                self.rate = a * self.rate + (1.0 - a) * (ux - self.last) / span;
+            }
+            self.last = ux;
+            self.age = 0.0;
+        } else {
+            self.age += h;
+        }
+        let est = (self.last + self.rate * self.age.min(tf)).max(0.0);
+        (est, self.rate)
+    }
+}
+
 /// An ABS or levelling configuration error, naming the key.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum AbsConfigError {
@@ -99,6 +148,12 @@ pub enum AbsConfigError {
     /// `slip_schedule.rear_slip_scale`.
     #[error("abs.slip_schedule.rear_slip_scale: must be in (0, 2]")]
     RearSlipScale,
+    /// `pressure_rate_kpa_per_s`.
+    #[error("abs.pressure_rate_kpa_per_s: must be finite and >= 0 kPa/s (0: no rate limit)")]
+    PressureRate,
+    /// `slip_schedule.identify_slip`.
+    #[error("abs.slip_schedule.identify_slip: must be in (0, 1)")]
+    IdentifySlip,
     /// `decel_threshold_mps2`.
     #[error("abs.decel_threshold_mps2: must be finite and > 0 m/s^2")]
     DecelThreshold,
@@ -176,8 +231,8 @@ pub enum SlipError {
 /// 20 % skid (Figure 15); for its Magic Formula (eqs 29–33) with the Table 4 friction levels
 /// the peak moves from ≈ 5 % slip on snow to ≈ 25 % on dry asphalt. The surface is
 /// identified from the vehicle deceleration while the ABS regulates (the tires are then at
-/// their friction limit, so `|U̇x| ≈ μ·g`): until the first wheel regulates, the target is
-/// `slip_target`; afterwards it is the piecewise-linear interpolation of `slip` over
+/// their friction limit, so `|U̇x| ≈ μ·g`): until a wheel regulates at `identify_slip`, the
+/// target is `slip_target`; afterwards it is the piecewise-linear interpolation of `slip` over
 /// `decel_mps2` (held constant outside), times `rear_slip_scale` on the rear axle.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -193,6 +248,13 @@ pub struct SlipSchedule {
     /// as `Fz^0.65`), so the unloaded rear peaks at a lower slip.
     #[serde(default = "one")]
     pub rear_slip_scale: f64,
+    /// The surface counts as identified once a wheel's slip reaches this while its command
+    /// is below the driver's demand (the PID holds the wheel back: it is at the tire's
+    /// limit). It must be at or above the peak slip of the slipperiest surface, so the
+    /// deceleration then reflects the road; a lower value identifies during the pedal ramp,
+    /// where the command lags the demand anyway, and the schedule then holds the target at
+    /// the low deceleration of the ramp (a target that keeps the deceleration low).
+    pub identify_slip: f64,
 }
 
 impl SlipSchedule {
@@ -242,6 +304,16 @@ pub struct AbsPidConfig {
     /// Slip target scheduled on the identified surface (default: the fixed `slip_target`).
     #[serde(default)]
     pub slip_schedule: Option<SlipSchedule>,
+    /// Rate limit of the pressure command, kPa/s (0: none). The modulator command of a real
+    /// loop goes through a rate limit (the daemon's safety gate slews it); a PID that does
+    /// not know of it keeps integrating while the applied pressure lags, and the slip loop
+    /// winds up into wheel lock. Here the limit is part of the law: each tick the PID's
+    /// output window is `[p_prev − r·dt, p_prev + r·dt] ∩ [0, demand]`, so back-calculation
+    /// tracks the command that is actually sent. Set it at or below the gate's slew limit.
+    /// (Seed 000's modulator, eq 50, is the first-order lag `td` that follows the command;
+    /// the rate limit is the command path's, which the seed does not model.)
+    #[serde(default)]
+    pub pressure_rate_kpa_per_s: f64,
     /// The slip PID: error `target − S` (unit slip), output the pressure command in kPa.
     /// Its output limits are intersected with `[0, driver demand]` each tick; use
     /// back-calculation anti-windup so a falling demand bleeds the integrator.
@@ -269,15 +341,19 @@ pub struct AbsPidOutput {
     pub active: [bool; WHEELS],
     /// PID terms per wheel (zero where inactive).
     pub pid: [PidOutput; WHEELS],
+    /// True where the command rate limit bounded this tick's command.
+    pub rate_limited: [bool; WHEELS],
 }
 
 /// State of [`AbsPid`].
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct AbsPidState {
     pid: [PidState; WHEELS],
+    /// Last pressure command per wheel, kPa (the start of this tick's rate window).
+    command: [f64; WHEELS],
     slip_rate: [Differentiator; WHEELS],
     engaged: [bool; WHEELS],
-    speed_rate: Differentiator,
+    reference: ReferenceSpeed,
     identified: bool,
 }
 
@@ -332,6 +408,12 @@ impl AbsPid {
             if !(sc.rear_slip_scale > 0.0 && sc.rear_slip_scale <= 2.0) {
                 return Err(E::RearSlipScale);
             }
+            if !(sc.identify_slip > 0.0 && sc.identify_slip < 1.0) {
+                return Err(E::IdentifySlip);
+            }
+        }
+        if !finite_nonneg(config.pressure_rate_kpa_per_s) {
+            return Err(E::PressureRate);
         }
         let pid = Pid::new(config.pid).map_err(E::Pid)?;
         let fis = if config.fuzzy {
@@ -360,15 +442,24 @@ impl Controller for AbsPid {
     fn step(&self, state: &mut AbsPidState, input: &AbsInput, dt: f64) -> AbsPidOutput {
         let c = &self.config;
         let mut out = AbsPidOutput::default();
-        let ux = input.reference_speed_mps;
-        // Surface identification: the filtered deceleration of the reference speed.
+        let raw = input.reference_speed_mps;
+        let mut ux = raw;
+        // Surface identification: the deceleration of the reference speed, estimated per
+        // frame (see `ReferenceSpeed`), which also bridges the speed between frames.
         let scheduled_base = c.slip_schedule.as_ref().map(|sc| {
-            let rate =
+            let (est, rate) =
                 state
-                    .speed_rate
-                    .update(if ux.is_nan() { 0.0 } else { ux }, dt, sc.decel_filter_s);
+                    .reference
+                    .update(if raw.is_nan() { 0.0 } else { raw }, dt, sc.decel_filter_s);
+            if !raw.is_nan() {
+                ux = est;
+            }
             out.decel_mps2 = (-rate).max(0.0);
-            (sc.target(out.decel_mps2), sc.rear_slip_scale)
+            (
+                sc.target(out.decel_mps2),
+                sc.rear_slip_scale,
+                sc.identify_slip,
+            )
         });
         let schedule_now = state.identified;
         out.scheduled = schedule_now && scheduled_base.is_some();
@@ -393,7 +484,7 @@ impl Controller for AbsPid {
             out.slip[w] = s;
             out.slip_rate[w] = s_rate;
             let nominal = match scheduled_base {
-                Some((base, rear)) if schedule_now => base * if w >= 2 { rear } else { 1.0 },
+                Some((base, rear, _)) if schedule_now => base * if w >= 2 { rear } else { 1.0 },
                 _ => c.slip_target,
             };
             let track = self.fis.as_ref().map_or(0.0, |f| {
@@ -410,6 +501,7 @@ impl Controller for AbsPid {
             let fast_enough = ux >= c.min_speed_mps;
             if !fast_enough || demand <= 0.0 {
                 out.pressure_kpa[w] = demand;
+                state.command[w] = demand;
                 if state.engaged[w] {
                     self.pid.reset(&mut state.pid[w]);
                     state.engaged[w] = false;
@@ -424,16 +516,35 @@ impl Controller for AbsPid {
                 // Take over from the driver without a jump.
                 self.pid.bumpless_start(&mut state.pid[w], &pin, demand);
                 state.engaged[w] = true;
+                state.command[w] = demand;
             }
-            let po = self
-                .pid
-                .step_limited(&mut state.pid[w], &pin, dt, 0.0, demand);
+            // The command's rate window (none without a rate limit); a demand below the
+            // window wins, as the pressure never exceeds the driver's.
+            let (lo, hi) = if c.pressure_rate_kpa_per_s > 0.0 {
+                let step = if dt_ok(dt) {
+                    c.pressure_rate_kpa_per_s * dt
+                } else {
+                    0.0
+                };
+                let prev = state.command[w];
+                ((prev - step).max(0.0), (prev + step).min(demand))
+            } else {
+                (0.0, demand)
+            };
+            let po = self.pid.step_limited(&mut state.pid[w], &pin, dt, lo, hi);
+            out.rate_limited[w] =
+                po.saturated && ((po.output == hi && hi < demand) || (po.output == lo && lo > 0.0));
             out.pressure_kpa[w] = po.output;
+            state.command[w] = po.output;
             out.active[w] = true;
             out.pid[w] = po;
-            // The wheel regulates (its command is below the driver's demand because its slip
-            // reached the target): the tires are at the friction limit from now on.
-            if po.unsaturated < demand && s >= c.slip_target_min {
+            // The wheel regulates (its command is below the driver's demand with its slip at
+            // or past the slipperiest surface's peak): the tires are at the friction limit
+            // from now on, so the deceleration identifies the surface.
+            if let Some((_, _, identify)) = scheduled_base
+                && po.output < demand
+                && s >= identify
+            {
                 state.identified = true;
             }
         }
@@ -476,6 +587,14 @@ pub struct RuleAbsConfig {
     /// Time constant of the wheel-acceleration filter, s.
     #[serde(default)]
     pub wheel_accel_filter_s: f64,
+    /// Time constant of a first-order low-pass on the wheel circumferential speed `ω·Rw`
+    /// before the slip and the acceleration are formed, s (0: unfiltered). The thresholds act
+    /// on a derivative, which amplifies wheel-speed noise: 0.5 rad/s of white noise on 0.3 m
+    /// wheels reads as ≈ 27 m/s² RMS of wheel acceleration behind a 5 ms acceleration filter
+    /// alone (controllers/tests/abs.rs), against thresholds of 16–30 m/s², and the cycle keeps
+    /// releasing. The two cascaded lags trade that noise for delay.
+    #[serde(default)]
+    pub wheel_speed_filter_s: f64,
 }
 
 /// Phase of the rule-based cycle, per wheel.
@@ -515,6 +634,9 @@ pub struct RuleAbsState {
     phase: [AbsPhase; WHEELS],
     pressure: [f64; WHEELS],
     accel: [Differentiator; WHEELS],
+    /// Low-passed wheel circumferential speed, m/s.
+    speed: [f64; WHEELS],
+    primed: [bool; WHEELS],
 }
 
 /// Rule-based (phase/threshold) ABS.
@@ -577,7 +699,7 @@ impl RuleAbs {
         if !finite_pos(c.release_rate_kpa_per_s) {
             return Err(E::ReleaseRate);
         }
-        if !finite_nonneg(c.wheel_accel_filter_s) {
+        if !(finite_nonneg(c.wheel_accel_filter_s) && finite_nonneg(c.wheel_speed_filter_s)) {
             return Err(E::Filter);
         }
         Ok(Self { config })
@@ -658,17 +780,27 @@ impl Controller for RuleAbs {
         let ux = input.reference_speed_mps;
         let h = if dt_ok(dt) { dt } else { 0.0 };
         for w in 0..WHEELS {
-            let s = slip(
-                input.wheel_speed_radps[w],
-                c.wheel_radius_m,
-                ux,
-                c.min_speed_mps,
-            );
-            let a_w = state.accel[w].update(
-                input.wheel_speed_radps[w] * c.wheel_radius_m,
-                dt,
-                c.wheel_accel_filter_s,
-            );
+            // Wheel circumferential speed, low-passed (exact first-order step; the first
+            // sample initialises it, a non-finite sample is skipped).
+            let v_raw = input.wheel_speed_radps[w] * c.wheel_radius_m;
+            if v_raw.is_finite() {
+                if !state.primed[w] || c.wheel_speed_filter_s <= 0.0 {
+                    state.speed[w] = v_raw;
+                    state.primed[w] = true;
+                } else {
+                    let k = 1.0 - (-h / c.wheel_speed_filter_s).exp();
+                    state.speed[w] += k * (v_raw - state.speed[w]);
+                }
+            }
+            let (s, a_w) = if state.primed[w] {
+                let v_w = state.speed[w];
+                (
+                    slip(v_w, 1.0, ux, c.min_speed_mps),
+                    state.accel[w].update(v_w, dt, c.wheel_accel_filter_s),
+                )
+            } else {
+                (0.0, 0.0)
+            };
             let demand = if input.driver_demand_kpa[w].is_nan() {
                 0.0
             } else {

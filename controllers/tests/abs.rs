@@ -234,6 +234,7 @@ fn rule_cfg() -> RuleAbsConfig {
         slow_build_rate_kpa_per_s: 4000.0,
         release_rate_kpa_per_s: 150_000.0,
         wheel_accel_filter_s: 0.0,
+        wheel_speed_filter_s: 0.0,
     }
 }
 
@@ -386,4 +387,200 @@ fn configs_load_and_validation_names_the_parameter() {
     let mut l: LevellingConfig = common::load_config("air_levelling.toml");
     l.deadband_m = 0.01;
     assert_eq!(Levelling::new(l), Err(AbsConfigError::Deadband));
+    let mut p: AbsPidConfig = common::abs_pid_config();
+    p.pressure_rate_kpa_per_s = -1.0;
+    let e = AbsPid::new(p, None).unwrap_err();
+    assert_eq!(e, AbsConfigError::PressureRate);
+    assert!(e.to_string().starts_with("abs.pressure_rate_kpa_per_s"));
+    let mut p: AbsPidConfig = common::abs_pid_config();
+    if let Some(sc) = p.slip_schedule.as_mut() {
+        sc.identify_slip = 1.0;
+    }
+    let e = AbsPid::new(p, None).unwrap_err();
+    assert_eq!(e, AbsConfigError::IdentifySlip);
+    assert!(e.to_string().starts_with("abs.slip_schedule.identify_slip"));
+    let mut c = rule_cfg();
+    c.wheel_speed_filter_s = f64::NAN;
+    assert_eq!(RuleAbs::new(c), Err(AbsConfigError::Filter));
+}
+
+/// The seed form with a command rate limit of 200 kPa/ms (400 kPa per 2 ms tick).
+fn rate_limited(rate_kpa_per_s: f64) -> AbsPid {
+    let mut cfg = seed_form();
+    cfg.pressure_rate_kpa_per_s = rate_kpa_per_s;
+    AbsPid::new(cfg, None).unwrap()
+}
+
+#[test]
+fn the_command_rate_limit_is_inside_the_loop_so_the_pid_tracks_what_is_sent() {
+    let dt = 0.002;
+    let step = 200_000.0 * dt;
+    // Slip 0.05 (below the 0.2 target: the command sits at the 8000 kPa demand), then from
+    // tick 10 slip 0.5: the PID asks for a 9000 kPa drop at once.
+    let slips = |k: usize| if k < 10 { 0.05 } else { 0.5 };
+    let law = rate_limited(200_000.0);
+    let mut s = law.new_state();
+    let mut prev = 8000.0;
+    let mut gap_inside = 0.0;
+    for k in 0..40 {
+        let o = law.step(&mut s, &abs_input([slips(k); 4], 20.0, 8000.0), dt);
+        let p = o.pressure_kpa[0];
+        assert!((p - prev).abs() <= step + 1e-9, "tick {k}: {prev} → {p}");
+        if k == 10 {
+            assert_abs_diff_eq!(p, 8000.0 - step, epsilon = 1e-9);
+            assert!(o.rate_limited[0]);
+        }
+        if k == 20 {
+            gap_inside = o.pid[0].unsaturated - p;
+        }
+        prev = p;
+    }
+    // Back-calculation sees the window, so after a few ticks the PID's own output is the
+    // command that was sent (within one tick's step).
+    assert!(
+        gap_inside.abs() < step,
+        "inside: PID {gap_inside} kPa off the command"
+    );
+    // The same PID without the limit, slewed outside the law (as the safety gate alone did):
+    // it believes its 0 kPa went out while the slew still applies thousands of kPa, so its
+    // integrator runs on a command that never reached the wheel.
+    let free = rate_limited(0.0);
+    let mut f = free.new_state();
+    let mut applied = 8000.0;
+    let mut gap_outside = 0.0;
+    for k in 0..40 {
+        let o = free.step(&mut f, &abs_input([slips(k); 4], 20.0, 8000.0), dt);
+        applied = o.pressure_kpa[0].clamp(applied - step, applied + step);
+        if k == 20 {
+            gap_outside = o.pressure_kpa[0] - applied;
+        }
+    }
+    assert!(
+        gap_outside < -3000.0,
+        "outside: PID {gap_outside} kPa off the command"
+    );
+}
+
+#[test]
+fn the_reference_speed_between_frames_is_extrapolated_and_its_rate_is_per_frame() {
+    // The car decelerates at 8 m/s²; VEHICLE_REF brings a new speed every 5th 2 ms tick
+    // (10 ms), held in between (a staircase). The wheels hold slip 0.1 of the true speed.
+    let cfg: AbsPidConfig = common::abs_pid_config();
+    let sc = cfg.slip_schedule.unwrap();
+    let abs = AbsPid::new(cfg, None).unwrap();
+    let mut s = abs.new_state();
+    let dt = 0.002;
+    let (v0, a) = (20.0, 8.0);
+    let mut worst_decel: f64 = 0.0;
+    let mut worst_slip: f64 = 0.0;
+    for k in 0..400 {
+        let t = k as f64 * dt;
+        let held = v0 - a * ((k / 5 * 5) as f64 * dt);
+        let truth = v0 - a * t;
+        let inp = AbsInput {
+            wheel_speed_radps: [0.9 * truth / 0.3; 4],
+            reference_speed_mps: held,
+            driver_demand_kpa: [0.0; 4],
+        };
+        let o = abs.step(&mut s, &inp, dt);
+        // After ten filter time constants the start-up transient is below 1e-3 m/s².
+        if t > 10.0 * sc.decel_filter_s {
+            worst_decel = worst_decel.max((o.decel_mps2 - a).abs());
+            worst_slip = worst_slip.max((o.slip[0] - 0.1).abs());
+        }
+    }
+    // Per frame the rate is exact; between frames the speed is bridged along it.
+    assert!(worst_decel < 1e-3, "decel error {worst_decel}");
+    assert!(worst_slip < 1e-4, "slip error {worst_slip}");
+    // Against the held value the slip saws by a·(4 ticks)/Ux: 0.064/13.7 ≈ 0.004 at the end.
+    let held_slip = slip(0.9 * (v0 - a * 0.798) / 0.3, 0.3, v0 - a * 0.790, 2.0);
+    assert!((held_slip - 0.1).abs() > 3e-3, "{held_slip}");
+}
+
+#[test]
+fn the_pedal_ramp_does_not_identify_the_surface() {
+    // During the ramp the command trails the demand (back-calculation lag) with the slip far
+    // below the peak: no identification, the target stays the seed's 0.2.
+    let cfg: AbsPidConfig = common::abs_pid_config();
+    let identify = cfg.slip_schedule.unwrap().identify_slip;
+    let abs = AbsPid::new(cfg, None).unwrap();
+    let mut s = abs.new_state();
+    let dt = 0.002;
+    let mut ux = 21.6;
+    for k in 1..=100 {
+        let demand = 50_000.0 * k as f64 * dt; // 0 → 10 MPa in 0.2 s
+        let sl = 0.15 * k as f64 / 100.0; // slip rising to 0.15 < identify_slip
+        let o = abs.step(&mut s, &abs_input([sl; 4], ux, demand), dt);
+        assert!(!o.scheduled, "tick {k}");
+        assert_eq!(o.slip_target, [0.2; 4]);
+        ux -= 3.0 * dt;
+    }
+    // At the identification slip with the command below the demand: identified.
+    let mut scheduled = false;
+    for _ in 0..10 {
+        let o = abs.step(&mut s, &abs_input([identify + 0.05; 4], ux, 10_000.0), dt);
+        scheduled |= o.scheduled;
+        ux -= 3.0 * dt;
+    }
+    assert!(scheduled);
+}
+
+/// Gaussian samples from a fixed-seed xorshift generator (Box–Muller).
+fn gaussian(seed: &mut u64) -> f64 {
+    let mut next = || {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (u1, u2) = (next().max(1e-300), next());
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+#[test]
+fn the_rule_based_cycle_filters_wheel_speed_noise() {
+    // A wheel rolling steadily at 5 % slip with 0.5 rad/s of white wheel-speed noise (the
+    // sweep's noisy sensor): nothing calls for a release. With the shipped filters the cycle
+    // keeps building; with the derivative filter alone the noise reads as ≈ 27 m/s² RMS of
+    // wheel acceleration and the cycle releases a large share of the time.
+    let shipped = common::rule_abs_config();
+    let mut raw = shipped;
+    raw.wheel_speed_filter_s = 0.0;
+    raw.wheel_accel_filter_s = 0.005;
+    let run = |cfg: RuleAbsConfig| {
+        let abs = RuleAbs::new(cfg).unwrap();
+        let mut st = abs.new_state();
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let (mut releasing, mut accel_sq) = (0usize, 0.0);
+        let n = 2000;
+        for _ in 0..n {
+            let w = 0.95 * 20.0 / cfg.wheel_radius_m + 0.5 * gaussian(&mut seed);
+            let o = abs.step(
+                &mut st,
+                &AbsInput {
+                    wheel_speed_radps: [w; 4],
+                    reference_speed_mps: 20.0,
+                    driver_demand_kpa: [8000.0; 4],
+                },
+                0.002,
+            );
+            releasing += usize::from(o.phase[0] == AbsPhase::Release);
+            accel_sq += o.wheel_accel_mps2[0].powi(2);
+        }
+        (releasing as f64 / n as f64, (accel_sq / n as f64).sqrt())
+    };
+    let (rel_raw, rms_raw) = run(raw);
+    let (rel, rms) = run(shipped);
+    println!(
+        "unfiltered: {rms_raw:.1} m/s² RMS, releasing {rel_raw:.3}; filtered: {rms:.1} m/s², {rel:.3}"
+    );
+    assert!(
+        rms_raw > 20.0 && rel_raw > 0.05,
+        "raw: {rms_raw} m/s², {rel_raw}"
+    );
+    assert!(
+        rms < 0.55 * rms_raw && rms < shipped.decel_threshold_mps2 / 1.5,
+        "filtered: {rms} m/s²"
+    );
+    assert!(rel < 0.2 * rel_raw, "filtered: releasing {rel} of the time");
 }

@@ -79,6 +79,49 @@ fn abs_input(frames: &SensorFrames) -> Option<AbsInput> {
     })
 }
 
+/// The ABS command as the bus carries it: ABS_CMD goes out on its DBC cycle time in whole
+/// loop ticks (5 ms at a 2 ms loop: every second tick, as `chassisd` sends it), and the
+/// actuator ECU applies the last frame until the next. The law still runs every tick (its
+/// filters and integrators see every sample); only what reaches the modulator is held, so the
+/// in-process loop is the loop the daemon closes.
+#[derive(Debug, Clone, Copy, Default)]
+struct BusHold {
+    every: u64,
+    tick: u64,
+    held: Commands,
+}
+
+impl BusHold {
+    /// Ticks between two ABS_CMD frames at loop period `dt` (at least 1; every tick for the
+    /// DBC's fastest messages), the rule the daemon schedules its outputs with.
+    fn ticks_per_frame(dt: f64) -> u64 {
+        let def = &chassis_can::messages::ABS_CMD;
+        let fastest = chassis_can::messages::ALL
+            .iter()
+            .map(|m| m.cycle_time_ms)
+            .min()
+            .unwrap_or(def.cycle_time_ms);
+        if def.cycle_time_ms == fastest || !dt.is_finite() || dt <= 0.0 {
+            return 1;
+        }
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let n = (f64::from(def.cycle_time_ms) / (dt * 1000.0) + 1e-9).floor() as u64;
+        n.max(1)
+    }
+
+    /// The commands in force this tick: `fresh` on a frame tick, else the held ones.
+    fn apply(&mut self, fresh: Commands, dt: f64) -> Commands {
+        if self.every == 0 {
+            self.every = Self::ticks_per_frame(dt);
+        }
+        if self.tick.is_multiple_of(self.every) {
+            self.held = fresh;
+        }
+        self.tick += 1;
+        self.held
+    }
+}
+
 /// Seed 000's PID slip control, alone or "integrated" (on the IT2 fuzzy braking track).
 #[derive(Debug)]
 pub struct AbsPidLaw {
@@ -86,6 +129,7 @@ pub struct AbsPidLaw {
     state: AbsPidState,
     integrated: bool,
     last: AbsPidOutput,
+    bus: BusHold,
 }
 
 impl AbsPidLaw {
@@ -138,6 +182,7 @@ impl AbsPidLaw {
             state,
             integrated: fuzzy.is_some(),
             last: AbsPidOutput::default(),
+            bus: BusHold::default(),
         })
     }
 
@@ -157,16 +202,16 @@ impl ControlLaw for AbsPidLaw {
         }
     }
     fn step(&mut self, _t: f64, frames: &SensorFrames, dt: f64) -> Commands {
-        let Some(input) = abs_input(frames) else {
-            return Commands::default();
-        };
-        let out = self.law.step(&mut self.state, &input, dt);
-        self.last = out;
-        Commands {
-            abs_pressure_kpa: out.pressure_kpa,
-            abs_modulating: out.active,
-            ..Commands::default()
-        }
+        let fresh = abs_input(frames).map_or_else(Commands::default, |input| {
+            let out = self.law.step(&mut self.state, &input, dt);
+            self.last = out;
+            Commands {
+                abs_pressure_kpa: out.pressure_kpa,
+                abs_modulating: out.active,
+                ..Commands::default()
+            }
+        });
+        self.bus.apply(fresh, dt)
     }
 }
 
@@ -175,6 +220,7 @@ impl ControlLaw for AbsPidLaw {
 pub struct RuleAbsLaw {
     law: RuleAbs,
     state: RuleAbsState,
+    bus: BusHold,
 }
 
 impl RuleAbsLaw {
@@ -187,7 +233,11 @@ impl RuleAbsLaw {
         c.wheel_radius_m = wheel_radius(vehicle)?;
         let law = RuleAbs::new(c).map_err(|e| LawError::Config(e.to_string()))?;
         let state = law.new_state();
-        Ok(Self { law, state })
+        Ok(Self {
+            law,
+            state,
+            bus: BusHold::default(),
+        })
     }
 }
 
@@ -196,15 +246,15 @@ impl ControlLaw for RuleAbsLaw {
         "ABS (rule-based)"
     }
     fn step(&mut self, _t: f64, frames: &SensorFrames, dt: f64) -> Commands {
-        let Some(input) = abs_input(frames) else {
-            return Commands::default();
-        };
-        let out = self.law.step(&mut self.state, &input, dt);
-        Commands {
-            abs_pressure_kpa: out.pressure_kpa,
-            abs_modulating: [true; 4],
-            ..Commands::default()
-        }
+        let fresh = abs_input(frames).map_or_else(Commands::default, |input| {
+            let out = self.law.step(&mut self.state, &input, dt);
+            Commands {
+                abs_pressure_kpa: out.pressure_kpa,
+                abs_modulating: [true; 4],
+                ..Commands::default()
+            }
+        });
+        self.bus.apply(fresh, dt)
     }
 }
 
