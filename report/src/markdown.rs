@@ -207,6 +207,11 @@ fn tcell(c: &TCell) -> String {
     }
 }
 
+/// Text for a table cell: a `|` (as in `|u|`) would end the cell.
+fn escape_pipes(text: &str) -> String {
+    text.replace('|', "\\|")
+}
+
 /// One suspension seed table: per column, ours then the seed's.
 #[must_use]
 pub fn seed_table(t: &SeedTable) -> String {
@@ -224,12 +229,12 @@ pub fn seed_table(t: &SeedTable) -> String {
         } else {
             format!(" ({})", c.unit)
         };
-        let _ = write!(s, " {}{unit} ours | seed |", c.name);
+        let _ = write!(s, " {}{unit} ours | seed |", escape_pipes(&c.name));
     }
     let _ = writeln!(s);
     let _ = writeln!(s, "|---|{}", "---|---|".repeat(t.columns.len()));
     for r in &t.rows {
-        let _ = write!(s, "| {} |", r.label);
+        let _ = write!(s, "| {} |", escape_pipes(&r.label));
         for k in 0..t.columns.len() {
             let o = r.ours.get(k).map_or_else(|| "—".into(), tcell);
             let p = r.seed.get(k).map_or_else(|| "—".into(), tcell);

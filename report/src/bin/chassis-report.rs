@@ -324,7 +324,7 @@ fn seed002_plots(list: &mut PlotList, root: &Path) -> anyhow::Result<()> {
     let laws = [
         ("passive", None),
         ("PID", Some(("pid", "pid_seed002_loop.toml"))),
-        ("MPC", Some(("mpc", "mpc_seed002_quarter_car.toml"))),
+        ("MPC", Some(("mpc", "mpc_seed002_table1.toml"))),
     ];
     let runs_on = |scenario: &str| -> Vec<(&'static str, RunResult)> {
         let Ok(sc) = Scenario::load(root.join("configs/scenarios").join(scenario)) else {
