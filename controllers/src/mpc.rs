@@ -108,7 +108,9 @@
 //! which a constraint is active makes that one allocation and a few clock reads inside
 //! `clarabel` per solve (checked by the crate's allocation test; with screening, one solve
 //! per screening round — the reduced QPs' `update_A`, the screening sets and the polish use
-//! preallocated buffers). If `clarabel` fails (numerical error,
+//! preallocated buffers). On a few full-car ticks a solve makes a second allocation inside
+//! `clarabel`, with or without screening (measured on 200 random constrained states: 1 tick
+//! of 198 with the full QP, 3 with screening and polish). If `clarabel` fails (numerical error,
 //! iteration limit, infeasible hard constraints) the tick falls back to `ΔU*` clipped to the
 //! input-rate and input bounds, and says so in [`MpcOutput::path`].
 
