@@ -276,9 +276,34 @@ pub struct MpcConfig {
     /// Present: the `z` bounds are soft, with this slack weight `ρ` (> 0, on scaled `z`).
     #[serde(default)]
     pub soft_constraint_weight: Option<f64>,
+    /// How the state increment `Δxm(k)` of the augmented state is formed.
+    #[serde(default)]
+    pub increment: StateIncrement,
     /// QP solver settings.
     #[serde(default)]
     pub solver: MpcSolverConfig,
+}
+
+/// How [`Mpc`] forms the state increment `Δxm(k)` of Wang's augmented state.
+///
+/// The prediction `Δxm(k+1) = Am·Δxm(k) + Bm·Δu(k)` is exact when the plant followed the model
+/// from `k−1` to `k`. A disturbance that moves the state between two ticks (a road step
+/// changing the tire deflection) puts its jump into the measured increment, and the model then
+/// carries it forward as if it repeated every tick.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StateIncrement {
+    /// Wang's form: `Δxm(k) = xm(k) − xm(k−1)`, both measured.
+    #[default]
+    Measured,
+    /// Against the state the model would have come from: `Δxm(k) = xm(k) − x̄(k−1)` with
+    /// `Am·x̄(k−1) + Bm·u(k−1) = xm(k)`, i.e. `Δxm(k) = (I − Am⁻¹)·xm(k) + Am⁻¹Bm·u(k−1)`.
+    /// Identical to `Measured` while the plant follows the model (the undisturbed plant's own
+    /// increments are unchanged), and a state jump enters as a new level, not a rate. Needs
+    /// `Am` invertible (always so for a zero-order-hold discretisation, `Am = e^(A·T)`). For
+    /// plants whose state is deviation from a rest that does not move with the disturbance
+    /// (a quarter car in relative coordinates).
+    Model,
 }
 
 impl Default for MpcConfig {
@@ -298,6 +323,7 @@ impl Default for MpcConfig {
             z_min: Vec::new(),
             z_max: Vec::new(),
             soft_constraint_weight: None,
+            increment: StateIncrement::Measured,
             solver: MpcSolverConfig::default(),
         }
     }
@@ -306,6 +332,9 @@ impl Default for MpcConfig {
 /// An MPC configuration or model error, naming the parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum MpcConfigError {
+    /// `increment = "model"` with a singular `Am`.
+    #[error("mpc.increment: \"model\" needs an invertible model matrix a")]
+    Increment,
     /// `np`.
     #[error("mpc.np: must be in 1..={MAX_HORIZON}")]
     Np,
@@ -460,6 +489,10 @@ pub struct Mpc {
     cw: DMatrix<f64>,
     u_scale: DVector<f64>,
     y_scale: DVector<f64>,
+    /// [`StateIncrement::Model`]: `I − Am⁻¹` (nx × nx) and `Am⁻¹·Bm·diag(u_scale)` (nx × nu,
+    /// on the scaled input); empty for `Measured`.
+    inc_x: DMatrix<f64>,
+    inc_u: DMatrix<f64>,
     /// `F` for the tracked outputs, Np·ny × na.
     f_y: DMatrix<f64>,
     /// `Φ` for the tracked outputs, Np·ny × Nc·nu.
@@ -1084,6 +1117,18 @@ impl Mpc {
             ..settings.clone()
         };
 
+        let (inc_x, inc_u) = match c.increment {
+            StateIncrement::Measured => (DMatrix::zeros(0, 0), DMatrix::zeros(0, 0)),
+            StateIncrement::Model => {
+                let a_inv = model.a.clone().try_inverse().ok_or(E::Increment)?;
+                if !all_finite(&a_inv) {
+                    return Err(E::Increment);
+                }
+                let inc_x = DMatrix::identity(nx, nx) - &a_inv;
+                let inc_u = &a_inv * &model.b * DMatrix::from_diagonal(&u_scale);
+                (inc_x, inc_u)
+            }
+        };
         let mpc = Self {
             config,
             nx,
@@ -1093,6 +1138,8 @@ impl Mpc {
             cw,
             u_scale,
             y_scale,
+            inc_x,
+            inc_u,
             f_y,
             phi_y,
             gamma_y,
@@ -1633,16 +1680,23 @@ impl Controller for Mpc {
             return self.hold_output(state, MpcPath::InvalidInput);
         }
         state.xm.copy_from_slice(&input.state);
-        if !state.initialized {
+        let first = !state.initialized;
+        if first {
             // Bumpless first tick: no state increment assumed.
             state.xm_prev.copy_from(&state.xm);
             state.initialized = true;
         }
-        // x = [xm − xm_prev; Cw·xm]
+        // x = [Δxm; Cw·xm], Δxm = xm − xm_prev (Wang's), or against the model's previous
+        // state (StateIncrement::Model) once running.
         {
             let mut dx = state.x.rows_mut(0, nx);
-            dx.copy_from(&state.xm);
-            dx -= &state.xm_prev;
+            if self.inc_x.nrows() == nx && !first {
+                dx.gemv(1.0, &self.inc_x, &state.xm, 0.0);
+                dx.gemv(1.0, &self.inc_u, &state.u_prev_s, 1.0);
+            } else {
+                dx.copy_from(&state.xm);
+                dx -= &state.xm_prev;
+            }
         }
         state
             .x

@@ -9,7 +9,7 @@ use common::QuarterCar;
 use controllers::Controller;
 use controllers::mpc::{
     LinearOutput, LtiModel, Mpc, MpcConfig, MpcConfigError, MpcInput, MpcPath, MpcSolverConfig,
-    discretize_zoh,
+    StateIncrement, discretize_zoh,
 };
 use nalgebra::{DMatrix, DVector};
 
@@ -396,6 +396,66 @@ fn closed_loop_reaches_the_setpoint() {
     assert_abs_diff_eq!(ys.last().unwrap()[0], 1.0, epsilon = 1e-3);
     assert!(us.iter().all(|u| u[0].abs() <= 0.2 + 1e-9));
     assert!(solver_ticks > 0, "the bounds never became active");
+}
+
+/// `StateIncrement::Model`: the same moves as Wang's measured increment while the plant
+/// follows the model, and after a state jump (a position step with no velocity, as a road step
+/// moves a tire's deflection) predictions that are the plant's own from the jumped state —
+/// where the measured increment predicts the jump repeating every tick.
+#[test]
+fn model_increment_is_wangs_undisturbed_and_takes_a_jump_as_a_new_level() {
+    let model = wang_model();
+    let (np, nc) = (wang_config().np, wang_config().nc);
+    let measured = Mpc::new(wang_config(), &model, None).unwrap();
+    let by_model = Mpc::new(
+        MpcConfig {
+            increment: StateIncrement::Model,
+            ..wang_config()
+        },
+        &model,
+        None,
+    )
+    .unwrap();
+    let (_, ua, _) = closed_loop(&measured, &model, &[1.0], 40);
+    let (_, ub, _) = closed_loop(&by_model, &model, &[1.0], 40);
+    for (a, b) in ua.iter().zip(&ub) {
+        assert_abs_diff_eq!(a[0], b[0], epsilon = 1e-9);
+    }
+    let r = [1.0];
+    for (mpc, exact) in [(&measured, false), (&by_model, true)] {
+        let mut s = mpc.new_state();
+        let mut xm = DVector::<f64>::zeros(2);
+        let mut u = DVector::<f64>::zeros(1);
+        for k in 0..12 {
+            if k == 10 {
+                xm[0] += 0.5;
+            }
+            let out = mpc.step(&mut s, &input(xm.as_slice(), &r), 1.0);
+            if k == 10 {
+                let (f, phi, _) = mpc.prediction_matrices();
+                let x = DVector::from_row_slice(s.augmented_state());
+                let du = DVector::from_row_slice(s.delta_u_sequence());
+                let y_pred = f * &x + phi * &du;
+                // The plant simulated from the jumped state under the planned moves.
+                let (mut xs, mut us) = (xm.clone(), u.clone());
+                let mut worst = 0.0_f64;
+                for i in 0..np {
+                    if i < nc {
+                        us[0] += du[i];
+                    }
+                    xs = &model.a * &xs + &model.b * &us;
+                    worst = worst.max(((&model.c * &xs)[0] - y_pred[i]).abs());
+                }
+                if exact {
+                    assert!(worst < 1e-9, "model increment: prediction error {worst}");
+                } else {
+                    assert!(worst > 0.1, "measured increment: prediction error {worst}");
+                }
+            }
+            u = DVector::from_row_slice(&out.u);
+            xm = &model.a * &xm + &model.b * &u;
+        }
+    }
 }
 
 fn two_input_model() -> LtiModel {

@@ -137,9 +137,9 @@ fn seed002_table1_passive_pid_mpc() {
     // The seed's figures are carried unchanged from configs/published/seed002.toml.
     assert_eq!(t.rows[0].seed[0], Cell::Num(7.682));
     assert_eq!(t.rows[8].seed[1], Cell::Num(0.332));
-    // The ranking reached on our car: the seed's PID (acceleration error, ZN in the loop) and
-    // the MPC each beat passive on both maximum and RMS body acceleration on every road, and
-    // the MPC beats the PID on both on the sine and random roads and on RMS on the step.
+    // The seed's ranking on our car: the seed's PID (acceleration error, ZN in the loop) and
+    // the MPC each beat passive, and the MPC beats the PID, on both maximum and RMS body
+    // acceleration on every road.
     let row = |label: String| t.rows.iter().find(|r| r.label == label).unwrap();
     let fig = |road: &str, law: &str, k: usize| num(&row(format!("{road} / {law}")).ours[k]);
     for road in ["sine", "step", "random"] {
@@ -155,8 +155,6 @@ fn seed002_table1_passive_pid_mpc() {
             assert!(num(&r.ours[5]) > 0.0 && num(&r.ours[5]) <= 1.0 + 1e-9);
             assert!(num(&r.ours[6]) <= 1.0, "{road} / {law} travel");
         }
-    }
-    for road in ["sine", "random"] {
         for k in 0..2 {
             assert!(
                 fig(road, "mpc", k) < fig(road, "pid", k),
@@ -164,16 +162,13 @@ fn seed002_table1_passive_pid_mpc() {
             );
         }
     }
-    assert!(fig("step", "mpc", 1) < fig("step", "pid", 1));
-    // The step's MPC peak is the one pair not reproduced; its note says where it comes from.
-    if fig("step", "mpc", 0) >= fig("step", "pid", 0) {
-        assert!(!t.ranking_reproduced);
-        assert!(
-            t.notes
-                .iter()
-                .any(|n| n.starts_with("Step: the MPC's peak is"))
-        );
-    }
+    assert!(t.ranking_reproduced);
+    // The step's note says where an MPC's first-tick peak would come from.
+    assert!(
+        t.notes
+            .iter()
+            .any(|n| n.starts_with("Step: the MPC's peak is"))
+    );
     // On the sine and random roads every constraint holds for the actuated laws; on the ideal
     // step no law can keep the tire load below the static load: the tire deflects by the
     // whole 0.035 m before anything moves, kt·h / ((ms + mu)·g) of the car file.

@@ -178,7 +178,7 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
             format!("{:.0} ms after the step reaches the wheel", dt * 1000.0)
         };
         notes.push(format!(
-            "Step: the MPC's peak is {when}, with {f:.0} N commanded in that tick; from 10 ms after the step on its acceleration stays below {later:.3} m/s². The ideal step moves the measured tire deflection by the whole 0.035 m within one tick, and Wang's Δu formulation predicts the next state increments from that one through Am, as if the tire deflection went on changing by about as much every tick; the optimum's first move answers that prediction. A rate bound on Δu lowers the peak but slows every later move (measured in the MPC file); removing it needs the MPC to form its state increment against its own one-step prediction (so a road jump enters through the measured output, not through Δxm), a change to the MPC, not to its weights."
+            "Step: the MPC's peak is {when}, with {f:.0} N commanded in that tick; from 10 ms after the step on its acceleration stays below {later:.3} m/s². The ideal step moves the measured tire deflection by the whole 0.035 m within one tick; with Wang's measured increment Δxm = xm(k) − xm(k−1) the model carries that jump forward as if it repeated every tick (measured alternatives in the MPC file), so the MPC forms its increment against the state its model would have come from (increment = \"model\" in the MPC file: identical while the car follows the model, a jump enters as a new level)."
         ));
     }
     notes.push("Comfort: ours is the ISO 2631-1 band of the Wk-weighted RMS (its own column); the seed's words (good / mean / bad / very bad) are its own scale.".into());
