@@ -233,6 +233,48 @@ fn mpc_solver_ticks_allocate_only_inside_clarabel_and_a_bounded_amount() {
     assert_eq!(per_tick[0], *per_tick.last().unwrap());
 }
 
+/// The full car with constraint screening and the polish (configs/controllers/mpc_full_car.toml):
+/// the reduced QPs are built once per state and updated in place, so a constrained tick
+/// allocates only inside clarabel, about once per solve it runs.
+#[test]
+fn full_car_mpc_ticks_allocate_only_inside_clarabel() {
+    let (model, travel) =
+        controllers::mpc::full_car_model(&common::seed001_full(), common::LOOP_PERIOD_S, &[])
+            .unwrap();
+    let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
+    assert!(cfg.solver.screening && cfg.solver.polish);
+    let mpc = Mpc::new(cfg, &model, Some(&travel)).unwrap();
+    let mut s = mpc.new_state();
+    // The benchmark's tick: front-left wheel 0.13 m below the body and closing fast.
+    let mut prev = [0.0; 14];
+    prev[plant::models::full::ZU[0]] = -0.13;
+    prev[plant::models::full::VZG] = 0.3;
+    prev[plant::models::full::VZU[0]] = -0.8;
+    let next = &model.a * nalgebra::DVector::from_row_slice(&prev);
+    let inp = MpcInput::from_slices(next.as_slice(), &[0.0; 3]).unwrap();
+    mpc.initialize(&mut s, &prev, &[0.0; 4]);
+    let out = mpc.step(&mut s, &inp, common::LOOP_PERIOD_S);
+    assert_eq!(out.path, MpcPath::Solver);
+    let mut per_tick = Vec::new();
+    for _ in 0..50 {
+        mpc.initialize(&mut s, &prev, &[0.0; 4]);
+        let (out, n) = allocations(|| mpc.step(&mut s, &inp, common::LOOP_PERIOD_S));
+        assert_eq!(out.path, MpcPath::Solver);
+        assert!(out.solves >= 1);
+        per_tick.push((n, out.solves));
+    }
+    println!(
+        "full car: (allocations, clarabel solves) per tick {:?}",
+        &per_tick[..3]
+    );
+    // Measured: one allocation (clarabel's timer map) per solve; a little slack for other
+    // clarabel versions, and nothing that grows with the ticks.
+    for &(n, solves) in &per_tick {
+        assert!(n <= 2 * solves as usize + 2, "{per_tick:?}");
+    }
+    assert_eq!(per_tick[0], *per_tick.last().unwrap());
+}
+
 #[test]
 fn lqr_and_bsmc_steps_do_not_allocate() {
     let qlqr = QuarterCarLqr::quarter_car(
