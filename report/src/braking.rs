@@ -50,7 +50,8 @@ use plant::scenario::{
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::laws::{AbsPidLaw, Composite, LawError};
+use crate::Error;
+use crate::laws::{AbsPidLaw, Composite};
 use crate::nn::NnAirLaw;
 
 /// The four surfaces of Tables 4 and 5, in the seed's column order.
@@ -66,28 +67,6 @@ pub const MAX_LOCK_S: f64 = 0.1;
 
 /// Largest stopping distance of an ABS stop, as a multiple of `v0²/(2·μp·g)`.
 pub const MAX_FLOOR_RATIO: f64 = 1.10;
-
-/// Why a braking table cannot be produced.
-#[derive(Debug, thiserror::Error)]
-pub enum Error {
-    /// A scenario could not be loaded or run.
-    #[error("{0}")]
-    Scenario(#[from] ScenarioError),
-    /// A control law could not be built.
-    #[error("{0}")]
-    Law(#[from] LawError),
-    /// The published figures are missing or malformed.
-    #[error("{path}: {reason}")]
-    Published {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        reason: String,
-    },
-    /// The vehicle has no longitudinal dynamics.
-    #[error("{0}: not a braking car (model = \"full_air_braking\")")]
-    NotBraking(PathBuf),
-}
 
 /// The suspension of a configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -381,8 +360,7 @@ pub fn nn_law(files: &Files, kind: SuspensionKind, sc: &Scenario) -> Result<NnAi
         SuspensionKind::NnFuzzyTrack => Ok(NnAirLaw::from_config(&path, sc)?),
         SuspensionKind::NnFixedTrack => {
             static SERIAL: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-            let law_err =
-                |e: String| Error::Law(LawError::Config(format!("{}: {e}", path.display())));
+            let law_err = |e: String| Error::LawConfig(format!("{}: {e}", path.display()));
             let text = std::fs::read_to_string(&path).map_err(|e| law_err(e.to_string()))?;
             let mut t: toml::Table = toml::from_str(&text).map_err(|e| law_err(e.to_string()))?;
             let base = path.parent().unwrap_or(Path::new("."));
@@ -414,9 +392,7 @@ pub fn nn_law(files: &Files, kind: SuspensionKind, sc: &Scenario) -> Result<NnAi
 }
 
 fn law_err_passive() -> Error {
-    Error::Law(LawError::Config(
-        "the passive suspension has no NN-predictive law".into(),
-    ))
+    Error::LawConfig("the passive suspension has no NN-predictive law".into())
 }
 
 /// The control law of a configuration for a scenario.
@@ -495,9 +471,9 @@ struct PublishedT5 {
 
 fn published(files: &Files) -> Result<Published, Error> {
     let path = files.published();
-    let err = |reason: String| Error::Published {
+    let err = |what: String| Error::Invalid {
         path: path.clone(),
-        reason,
+        what,
     };
     let text = std::fs::read_to_string(&path).map_err(|e| err(e.to_string()))?;
     let p: Published = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
@@ -651,12 +627,12 @@ pub fn seed000_selected(
                 return Ok(Err("not run in this selection".to_string()));
             }
             let sc = scenario(files, c, *s)?;
+            // `law` fails only when the law cannot be built: that cell is not available.
             let mut l = match law(files, c, &sc) {
                 Ok(l) => l,
-                Err(Error::Law(e)) => {
+                Err(e) => {
                     return Ok(Err(crate::markdown::relative(&e.to_string(), &files.root)));
                 }
-                Err(e) => return Err(e),
             };
             Ok(Ok(plant::scenario::run(&sc, l.as_mut())?))
         })

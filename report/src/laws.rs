@@ -11,50 +11,25 @@ use controllers::fuzzy::{FuzzySupervisor, FuzzySupervisorConfig};
 use plant::params::VehicleParams;
 use plant::scenario::{Commands, ControlLaw, SensorFrames};
 
-/// Why a law cannot be built.
-#[derive(Debug, thiserror::Error)]
-pub enum LawError {
-    /// Config file unreadable.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// Config file malformed.
-    #[error("{path}: {source}")]
-    Parse {
-        /// The file.
-        path: String,
-        /// Why.
-        source: toml::de::Error,
-    },
-    /// A configuration value out of range.
-    #[error("{0}")]
-    Config(String),
-    /// The law needs something the vehicle does not have.
-    #[error("{0}")]
-    Vehicle(&'static str),
-}
+use crate::Error;
 
-fn load<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, LawError> {
-    let text = std::fs::read_to_string(path).map_err(|source| LawError::Io {
-        path: path.display().to_string(),
+fn load<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, Error> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
         source,
     })?;
-    toml::from_str(&text).map_err(|source| LawError::Parse {
-        path: path.display().to_string(),
+    toml::from_str(&text).map_err(|source| Error::Parse {
+        path: path.to_path_buf(),
         source,
     })
 }
 
 /// The wheel radius of a vehicle with wheels (the ABS configs take it from here, so it is
 /// never typed twice).
-fn wheel_radius(v: &VehicleParams) -> Result<f64, LawError> {
+fn wheel_radius(v: &VehicleParams) -> Result<f64, Error> {
     match v {
         VehicleParams::FullAirBraking(p) => Ok(p.wheel.radius_m),
-        _ => Err(LawError::Vehicle(
+        _ => Err(Error::VehicleLacks(
             "ABS needs a vehicle with wheel-spin dynamics (full_air_braking)",
         )),
     }
@@ -138,7 +113,7 @@ impl AbsPidLaw {
     ///
     /// # Errors
     /// Unreadable or invalid config, or a vehicle without wheels.
-    pub fn new(config: &Path, vehicle: &VehicleParams) -> Result<Self, LawError> {
+    pub fn new(config: &Path, vehicle: &VehicleParams) -> Result<Self, Error> {
         Self::build(config, None, vehicle)
     }
 
@@ -148,19 +123,11 @@ impl AbsPidLaw {
     ///
     /// # Errors
     /// Unreadable or invalid configs, or a vehicle without wheels.
-    pub fn integrated(
-        config: &Path,
-        fuzzy: &Path,
-        vehicle: &VehicleParams,
-    ) -> Result<Self, LawError> {
+    pub fn integrated(config: &Path, fuzzy: &Path, vehicle: &VehicleParams) -> Result<Self, Error> {
         Self::build(config, Some(fuzzy), vehicle)
     }
 
-    fn build(
-        config: &Path,
-        fuzzy: Option<&Path>,
-        vehicle: &VehicleParams,
-    ) -> Result<Self, LawError> {
+    fn build(config: &Path, fuzzy: Option<&Path>, vehicle: &VehicleParams) -> Result<Self, Error> {
         let mut c: AbsPidConfig = load(config)?;
         c.wheel_radius_m = wheel_radius(vehicle)?;
         let fis = match fuzzy {
@@ -169,13 +136,13 @@ impl AbsPidLaw {
                 c.fuzzy = true;
                 Some(
                     FuzzySupervisor::new(fc)
-                        .map_err(|e| LawError::Config(format!("{}: {e}", f.display())))?
+                        .map_err(|e| Error::LawConfig(format!("{}: {e}", f.display())))?
                         .braking,
                 )
             }
             None => None,
         };
-        let law = AbsPid::new(c, fis).map_err(|e| LawError::Config(e.to_string()))?;
+        let law = AbsPid::new(c, fis).map_err(|e| Error::LawConfig(e.to_string()))?;
         let state = law.new_state();
         Ok(Self {
             law,
@@ -228,10 +195,10 @@ impl RuleAbsLaw {
     ///
     /// # Errors
     /// Unreadable or invalid config, or a vehicle without wheels.
-    pub fn new(config: &Path, vehicle: &VehicleParams) -> Result<Self, LawError> {
+    pub fn new(config: &Path, vehicle: &VehicleParams) -> Result<Self, Error> {
         let mut c: RuleAbsConfig = load(config)?;
         c.wheel_radius_m = wheel_radius(vehicle)?;
-        let law = RuleAbs::new(c).map_err(|e| LawError::Config(e.to_string()))?;
+        let law = RuleAbs::new(c).map_err(|e| Error::LawConfig(e.to_string()))?;
         let state = law.new_state();
         Ok(Self {
             law,

@@ -325,7 +325,7 @@ pub fn random_road(rows: &[RideRow]) -> String {
 /// # Errors
 /// Seed 000's tables cannot be produced (a failure of the suspension tables is reported in
 /// [`Results::suspension`] instead).
-pub fn compute(root: &Path) -> Result<(Results, Runs), crate::braking::Error> {
+pub fn compute(root: &Path) -> Result<(Results, Runs), crate::Error> {
     let files = Files::new(root);
     let (seed000, braking) = crate::braking::seed000_with_runs(&files)?;
     let (seed000_random_road, random_road) = crate::braking::random_road(&files)?;

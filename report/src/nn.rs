@@ -48,7 +48,7 @@ use plant::params::VehicleParams;
 use plant::scenario::{Commands, ControlLaw, Runner, Scenario, SensorFrames};
 use serde::Deserialize;
 
-use crate::laws::LawError;
+use crate::Error;
 
 /// Corner names in array order.
 pub const CORNERS: [&str; 4] = ["fl", "fr", "rl", "rr"];
@@ -105,21 +105,21 @@ pub struct NnControllerFile {
     pub training: LmConfig,
 }
 
-fn cfg_err(path: &Path, what: impl std::fmt::Display) -> LawError {
-    LawError::Config(format!("{}: {what}", path.display()))
+fn cfg_err(path: &Path, what: impl std::fmt::Display) -> Error {
+    Error::LawConfig(format!("{}: {what}", path.display()))
 }
 
 /// Reads a controller file.
 ///
 /// # Errors
 /// Unreadable or malformed file.
-pub fn load_controller_file(path: &Path) -> Result<NnControllerFile, LawError> {
-    let text = std::fs::read_to_string(path).map_err(|source| LawError::Io {
-        path: path.display().to_string(),
+pub fn load_controller_file(path: &Path) -> Result<NnControllerFile, Error> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
         source,
     })?;
-    let f: NnControllerFile = toml::from_str(&text).map_err(|source| LawError::Parse {
-        path: path.display().to_string(),
+    let f: NnControllerFile = toml::from_str(&text).map_err(|source| Error::Parse {
+        path: path.to_path_buf(),
         source,
     })?;
     if !(f.sample_period_s.is_finite() && f.sample_period_s > 0.0) {
@@ -153,9 +153,9 @@ pub fn load_controller_file(path: &Path) -> Result<NnControllerFile, LawError> {
 ///
 /// # Errors
 /// Unreadable or malformed file.
-pub fn load_weights(path: &Path) -> Result<NnWeightsFile, LawError> {
-    let text = std::fs::read_to_string(path).map_err(|source| LawError::Io {
-        path: path.display().to_string(),
+pub fn load_weights(path: &Path) -> Result<NnWeightsFile, Error> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
         source,
     })?;
     serde_json::from_str(&text).map_err(|e| cfg_err(path, e))
@@ -165,10 +165,10 @@ pub fn load_weights(path: &Path) -> Result<NnWeightsFile, LawError> {
 ///
 /// # Errors
 /// The file cannot be written.
-pub fn save_weights(path: &Path, w: &NnWeightsFile) -> Result<(), LawError> {
+pub fn save_weights(path: &Path, w: &NnWeightsFile) -> Result<(), Error> {
     let text = serde_json::to_string_pretty(w).map_err(|e| cfg_err(path, e))?;
-    std::fs::write(path, text + "\n").map_err(|source| LawError::Io {
-        path: path.display().to_string(),
+    std::fs::write(path, text + "\n").map_err(|source| Error::Io {
+        path: path.to_path_buf(),
         source,
     })
 }
@@ -180,14 +180,14 @@ fn sample_ratio(sample_period_s: f64, loop_dt: f64) -> Option<usize> {
     ((r >= 1.0) && ((r * loop_dt - sample_period_s).abs() < 1e-9)).then_some(r as usize)
 }
 
-fn air_vehicle(scenario: &Scenario) -> Result<(), LawError> {
+fn air_vehicle(scenario: &Scenario) -> Result<(), Error> {
     if !matches!(scenario.vehicle, VehicleParams::FullAirBraking(_)) {
-        return Err(LawError::Vehicle(
+        return Err(Error::VehicleLacks(
             "the NN-predictive law drives air-spring valves (model = \"full_air_braking\")",
         ));
     }
     if scenario.file.conventional_springs {
-        return Err(LawError::Vehicle(
+        return Err(Error::VehicleLacks(
             "the NN-predictive law needs the air springs (conventional_springs = false)",
         ));
     }
@@ -326,9 +326,9 @@ impl Recording {
     ///
     /// # Errors
     /// Unreadable or malformed file.
-    pub fn load(path: &Path) -> Result<Self, LawError> {
-        let text = std::fs::read_to_string(path).map_err(|source| LawError::Io {
-            path: path.display().to_string(),
+    pub fn load(path: &Path) -> Result<Self, Error> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
             source,
         })?;
         Self::from_csv(&text).map_err(|e| cfg_err(path, e))
@@ -417,15 +417,15 @@ pub fn record(
     cfg: &NnControllerFile,
     seconds: f64,
     seed: u64,
-) -> Result<Recording, LawError> {
+) -> Result<Recording, Error> {
     air_vehicle(scenario)?;
     if !(seconds.is_finite() && seconds > 0.0) {
-        return Err(LawError::Config("record: seconds must be > 0".into()));
+        return Err(Error::LawConfig("record: seconds must be > 0".into()));
     }
     let ts = cfg.sample_period_s;
     let loop_dt = 1.0 / scenario.file.loop_rate_hz;
     let ratio = sample_ratio(ts, loop_dt).ok_or_else(|| {
-        LawError::Config(format!(
+        Error::LawConfig(format!(
             "sample_period_s {ts} s is not a whole number of loop periods ({loop_dt} s)"
         ))
     })?;
@@ -435,7 +435,7 @@ pub fn record(
     let mut episode = 0;
     while rows.len() < total {
         let mut runner =
-            Runner::new(scenario, false).map_err(|e| LawError::Config(e.to_string()))?;
+            Runner::new(scenario, false).map_err(|e| Error::LawConfig(e.to_string()))?;
         let mut ex: Vec<Exciter> = (0..4u64)
             .map(|c| Exciter::new(seed ^ (0x1000 * (episode as u64 + 1) + c)))
             .collect();
@@ -477,7 +477,7 @@ pub fn record(
 ///
 /// # Errors
 /// A training configuration or data error, naming the corner.
-pub fn train(rec: &Recording, cfg: &LmConfig) -> Result<NnWeightsFile, LawError> {
+pub fn train(rec: &Recording, cfg: &LmConfig) -> Result<NnWeightsFile, Error> {
     let results: Vec<Result<TrainResult, String>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..4)
             .map(|c| {
@@ -501,7 +501,7 @@ pub fn train(rec: &Recording, cfg: &LmConfig) -> Result<NnWeightsFile, LawError>
     });
     let mut corners = Vec::with_capacity(4);
     for (c, r) in results.into_iter().enumerate() {
-        let r = r.map_err(LawError::Config)?;
+        let r = r.map_err(Error::LawConfig)?;
         corners.push(CornerNetwork {
             corner: CORNERS[c].to_string(),
             training_nmse: r.training_nmse,
@@ -564,7 +564,7 @@ impl NnAirLaw {
     /// # Errors
     /// Unreadable or invalid files, a vehicle without air springs, a sample period that is not
     /// a whole number of loop periods or differs from the weights'.
-    pub fn from_config(path: &Path, scenario: &Scenario) -> Result<Self, LawError> {
+    pub fn from_config(path: &Path, scenario: &Scenario) -> Result<Self, Error> {
         let file = load_controller_file(path)?;
         let base = path.parent().unwrap_or(Path::new("."));
         let weights_path = base.join(&file.weights);
@@ -572,13 +572,13 @@ impl NnAirLaw {
         let reference = match &file.reference {
             ReferenceConfig::FuzzySupervisor(p) => {
                 let fp = base.join(p);
-                let text = std::fs::read_to_string(&fp).map_err(|source| LawError::Io {
-                    path: fp.display().to_string(),
+                let text = std::fs::read_to_string(&fp).map_err(|source| Error::Io {
+                    path: fp.clone(),
                     source,
                 })?;
                 let c: FuzzySupervisorConfig =
-                    toml::from_str(&text).map_err(|source| LawError::Parse {
-                        path: fp.display().to_string(),
+                    toml::from_str(&text).map_err(|source| Error::Parse {
+                        path: fp.clone(),
                         source,
                     })?;
                 Reference::Fuzzy(Box::new(
@@ -591,7 +591,7 @@ impl NnAirLaw {
             }
         };
         Self::new(&file, &weights, &weights_path, reference, scenario).map_err(|e| match e {
-            LawError::Config(m) => cfg_err(path, m),
+            Error::LawConfig(m) => cfg_err(path, m),
             other => other,
         })
     }
@@ -602,11 +602,11 @@ impl NnAirLaw {
         weights_path: &Path,
         reference: Reference,
         scenario: &Scenario,
-    ) -> Result<Self, LawError> {
+    ) -> Result<Self, Error> {
         air_vehicle(scenario)?;
         let ts = file.sample_period_s;
         if (weights.sample_period_s - ts).abs() > 1e-12 {
-            return Err(LawError::Config(format!(
+            return Err(Error::LawConfig(format!(
                 "sample_period_s {ts} s differs from the weights' {} s ({})",
                 weights.sample_period_s,
                 weights_path.display()
@@ -614,7 +614,7 @@ impl NnAirLaw {
         }
         let loop_dt = 1.0 / scenario.file.loop_rate_hz;
         let ratio = sample_ratio(ts, loop_dt).ok_or_else(|| {
-            LawError::Config(format!(
+            Error::LawConfig(format!(
                 "sample_period_s {ts} s is not a whole number of loop periods ({loop_dt} s)"
             ))
         })?;
@@ -635,7 +635,7 @@ impl NnAirLaw {
             let net = Narx::new(&cn.network)
                 .map_err(|e| cfg_err(weights_path, format!("{}: {e}", cn.corner)))?;
             controllers
-                .push(Nnpc::new(file.nnpc, net).map_err(|e| LawError::Config(e.to_string()))?);
+                .push(Nnpc::new(file.nnpc, net).map_err(|e| Error::LawConfig(e.to_string()))?);
         }
         let states = controllers.iter().map(Controller::new_state).collect();
         Ok(Self {

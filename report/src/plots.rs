@@ -23,7 +23,7 @@ use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use plant::metrics::{MetricsError, Window, amplitude_spectrum};
+use plant::metrics::{Window, amplitude_spectrum};
 use plant::params::VehicleParams;
 use plant::scenario::{BrakingSummary, LOG_COLUMNS, RunResult, Scenario, SurfaceName, TickLog};
 use plotters::coord::Shift;
@@ -32,6 +32,8 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use crate::Error;
 
 /// Where Debian's `fonts-dejavu-core` installs DejaVu Sans.
 pub const DEFAULT_FONT_PATH: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
@@ -69,62 +71,6 @@ const PALETTE: [RGBColor; 10] = [
 
 const CORNER_NAMES: [&str; 4] = ["front left", "front right", "rear left", "rear right"];
 const CORNER_SHORT: [&str; 4] = ["FL", "FR", "RL", "RR"];
-
-/// Why a plot could not be made.
-#[derive(Debug, thiserror::Error)]
-pub enum PlotError {
-    /// The TrueType font for the labels is missing or unreadable.
-    #[error(
-        "plot font {path}: {reason}; install the Debian package fonts-dejavu-core \
-         (apt-get install fonts-dejavu-core) or set {FONT_ENV} to a TrueType font file"
-    )]
-    Font {
-        /// The font file tried.
-        path: PathBuf,
-        /// Why it failed.
-        reason: String,
-    },
-    /// The output directory could not be created.
-    #[error("{path}: {source}")]
-    Io {
-        /// The directory.
-        path: PathBuf,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// The backend failed to draw or write the file.
-    #[error("{path}: drawing failed: {message}")]
-    Draw {
-        /// The file being written.
-        path: PathBuf,
-        /// The backend's message.
-        message: String,
-    },
-    /// Nothing finite to plot.
-    #[error("{what}: no finite data to plot")]
-    NoData {
-        /// The plot or series.
-        what: String,
-    },
-    /// A series' x and y have different lengths.
-    #[error("series {label:?}: {x_len} x values but {y_len} y values")]
-    LengthMismatch {
-        /// The series.
-        label: String,
-        /// Number of x values.
-        x_len: usize,
-        /// Number of y values.
-        y_len: usize,
-    },
-    /// A spectrum could not be computed.
-    #[error("spectrum of {label:?}: {source}")]
-    Spectrum {
-        /// The signal.
-        label: String,
-        /// Why.
-        source: MetricsError,
-    },
-}
 
 /// One line of a plot: `y[i]` against `x[i]`. Non-finite points are skipped.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -248,8 +194,8 @@ fn col(name: &str) -> usize {
 /// outcome.
 ///
 /// # Errors
-/// [`PlotError::Font`] when the file is missing or is not a font.
-pub fn ensure_font() -> Result<(), PlotError> {
+/// [`Error::Font`] when the file is missing or is not a font.
+pub fn ensure_font() -> Result<(), Error> {
     static REGISTERED: OnceLock<Result<(), (PathBuf, String)>> = OnceLock::new();
     REGISTERED
         .get_or_init(|| {
@@ -264,7 +210,7 @@ pub fn ensure_font() -> Result<(), PlotError> {
                 .map_err(|_| (path.clone(), "not a TrueType/OpenType font".to_string()))
         })
         .clone()
-        .map_err(|(path, reason)| PlotError::Font { path, reason })
+        .map_err(|(path, reason)| Error::Font { path, reason })
 }
 
 /// `stem` with `.ext` appended (not replacing anything after a dot in the stem).
@@ -283,17 +229,17 @@ trait Figure {
 }
 
 /// Draws `fig` into `<stem>.png` and `<stem>.svg`; returns both paths.
-fn render(stem: &Path, fig: &impl Figure) -> Result<Vec<PathBuf>, PlotError> {
+fn render(stem: &Path, fig: &impl Figure) -> Result<Vec<PathBuf>, Error> {
     ensure_font()?;
     if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|source| PlotError::Io {
+        std::fs::create_dir_all(dir).map_err(|source| Error::Io {
             path: dir.to_path_buf(),
             source,
         })?;
     }
     let png = with_ext(stem, "png");
     let svg = with_ext(stem, "svg");
-    let fail = |path: &Path, message: String| PlotError::Draw {
+    let fail = |path: &Path, message: String| Error::Draw {
         path: path.to_path_buf(),
         message,
     };
@@ -405,10 +351,10 @@ fn ticks(range: (f64, f64)) -> impl Fn(&f64) -> String {
     }
 }
 
-fn check_series(series: &[Series]) -> Result<(), PlotError> {
+fn check_series(series: &[Series]) -> Result<(), Error> {
     for s in series {
         if s.x.len() != s.y.len() {
-            return Err(PlotError::LengthMismatch {
+            return Err(Error::LengthMismatch {
                 label: s.label.clone(),
                 x_len: s.x.len(),
                 y_len: s.y.len(),
@@ -503,16 +449,16 @@ impl Figure for Single<'_> {
 /// `<out_stem>.svg` (the directory is created). The axes span the finite data.
 ///
 /// # Errors
-/// [`PlotError::LengthMismatch`], [`PlotError::NoData`] when no series has a finite point,
-/// [`PlotError::Font`], [`PlotError::Io`], [`PlotError::Draw`].
+/// [`Error::LengthMismatch`], [`Error::NoData`] when no series has a finite point,
+/// [`Error::Font`], [`Error::Io`], [`Error::Draw`].
 pub fn line_plot(
     out_stem: &Path,
     axes: &Axes<'_>,
     series: &[Series],
-) -> Result<Vec<PathBuf>, PlotError> {
+) -> Result<Vec<PathBuf>, Error> {
     check_series(series)?;
     let lines = lines_of(series);
-    let no_data = || PlotError::NoData {
+    let no_data = || Error::NoData {
         what: axes.title.to_string(),
     };
     let x = extent(lines.iter().flat_map(|l| l.points.iter().map(|p| p.0))).ok_or_else(no_data)?;
@@ -540,7 +486,7 @@ pub fn time_series(
     title: &str,
     y_label: &str,
     series: &[Series],
-) -> Result<Vec<PathBuf>, PlotError> {
+) -> Result<Vec<PathBuf>, Error> {
     line_plot(
         out_stem,
         &Axes {
@@ -558,7 +504,7 @@ pub fn time_series(
 /// unit, e.g. `"|body acceleration| (m/s²)"`.
 ///
 /// # Errors
-/// [`PlotError::Spectrum`] for a signal the FFT rejects (fewer than 2 samples, non-finite
+/// [`Error::Spectrum`] for a signal the FFT rejects (fewer than 2 samples, non-finite
 /// values, bad rate); otherwise as [`line_plot`].
 pub fn spectrum(
     out_stem: &Path,
@@ -567,12 +513,12 @@ pub fn spectrum(
     signals: &[(&str, &[f64])],
     sample_rate_hz: f64,
     max_freq_hz: f64,
-) -> Result<Vec<PathBuf>, PlotError> {
+) -> Result<Vec<PathBuf>, Error> {
     let mut series = Vec::with_capacity(signals.len());
     for (label, x) in signals {
         let s =
             amplitude_spectrum(x, sample_rate_hz, max_freq_hz, Window::Hann).map_err(|source| {
-                PlotError::Spectrum {
+                Error::Spectrum {
                     label: (*label).to_string(),
                     source,
                 }
@@ -583,7 +529,7 @@ pub fn spectrum(
     let lines = lines_of(&series);
     let y = padded(lines.iter().flat_map(|l| l.points.iter().map(|p| p.1)))
         .map(|(_, hi)| (0.0, hi))
-        .ok_or_else(|| PlotError::NoData {
+        .ok_or_else(|| Error::NoData {
             what: title.to_string(),
         })?;
     render(
@@ -619,13 +565,9 @@ impl Figure for BrakingFigure<'_> {
 /// 1 locked).
 ///
 /// # Errors
-/// [`PlotError::LengthMismatch`] when a signal is not aligned with `t_s`,
-/// [`PlotError::NoData`] for an empty trace; otherwise as [`line_plot`].
-pub fn braking(
-    out_stem: &Path,
-    title: &str,
-    trace: &BrakingTrace,
-) -> Result<Vec<PathBuf>, PlotError> {
+/// [`Error::LengthMismatch`] when a signal is not aligned with `t_s`,
+/// [`Error::NoData`] for an empty trace; otherwise as [`line_plot`].
+pub fn braking(out_stem: &Path, title: &str, trace: &BrakingTrace) -> Result<Vec<PathBuf>, Error> {
     let t = &trace.t_s;
     let mut speed = vec![Series::new(
         "vehicle",
@@ -647,7 +589,7 @@ pub fn braking(
     }
     check_series(&speed)?;
     check_series(&slip)?;
-    let no_data = || PlotError::NoData {
+    let no_data = || Error::NoData {
         what: title.to_string(),
     };
     let (t0, t1) = extent(t.iter().copied()).ok_or_else(no_data)?;
@@ -864,12 +806,12 @@ impl Figure for BarsFigure<'_> {
 /// distance (m) written above it.
 ///
 /// # Errors
-/// [`PlotError::NoData`] without a finite positive bar; otherwise as [`line_plot`].
+/// [`Error::NoData`] without a finite positive bar; otherwise as [`line_plot`].
 pub fn stopping_bars(
     out_stem: &Path,
     title: &str,
     bars: &[StopBar],
-) -> Result<Vec<PathBuf>, PlotError> {
+) -> Result<Vec<PathBuf>, Error> {
     let mut surfaces: Vec<String> = Vec::new();
     let mut configurations: Vec<String> = Vec::new();
     let mut values = BTreeMap::new();
@@ -889,7 +831,7 @@ pub fn stopping_bars(
     }
     let top = values.values().fold(0.0_f64, |m, &(d, f)| m.max(d).max(f));
     if values.is_empty() || top <= 0.0 {
-        return Err(PlotError::NoData {
+        return Err(Error::NoData {
             what: title.to_string(),
         });
     }
@@ -952,15 +894,15 @@ fn slug(s: &str) -> String {
 /// Returns every file written (PNG and SVG of each plot).
 ///
 /// # Errors
-/// As the plot functions; [`PlotError::NoData`] when `runs` is empty.
+/// As the plot functions; [`Error::NoData`] when `runs` is empty.
 pub fn run_plots(
     out_dir: &Path,
     scenario: &Scenario,
     runs: &[(&str, &RunResult)],
-) -> Result<Vec<PathBuf>, PlotError> {
+) -> Result<Vec<PathBuf>, Error> {
     let name = &scenario.file.name;
     let Some(first) = runs.first() else {
-        return Err(PlotError::NoData {
+        return Err(Error::NoData {
             what: format!("plots of {name}"),
         });
     };

@@ -31,66 +31,12 @@ use controllers::skyhook::{CornerVelocities, Skyhook, SkyhookConfig};
 use controllers::tuning::{CriticalPoint, CriticalSearchConfig, TrialRecord, find_critical_gain};
 use plant::models::QuarterCar;
 use plant::params::{FullBodyParams, QuarterLinearParams, VehicleParams};
-use plant::scenario::{Commands, ControlLaw, Passive, Scenario, ScenarioError, SensorFrames};
+use plant::scenario::{Commands, ControlLaw, Passive, Scenario, SensorFrames};
 use serde::Deserialize;
 
 pub use observer::{Observer, ObserverConfig};
 
-/// Why a suspension law, a table or a published-figures file cannot be built.
-#[derive(Debug, thiserror::Error)]
-pub enum Error {
-    /// A file unreadable.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// A file malformed (syntax, unknown key, wrong type).
-    #[error("{path}: {source}")]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        source: toml::de::Error,
-    },
-    /// A controller parameter rejected by the `controllers` crate.
-    #[error("{path}: {source}")]
-    Config {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        source: controllers::ConfigError,
-    },
-    /// The law needs something the scenario's vehicle does not have.
-    #[error("law {law:?} on vehicle {vehicle:?}: {why}")]
-    Vehicle {
-        /// The law.
-        law: String,
-        /// The vehicle.
-        vehicle: String,
-        /// What is missing.
-        why: &'static str,
-    },
-    /// No such law.
-    #[error("unknown suspension law {0:?}; known: {known}", known = law_names().join(", "))]
-    UnknownLaw(String),
-    /// A law other than passive needs a configuration file.
-    #[error("law {0:?} needs a configuration file")]
-    MissingConfig(String),
-    /// A scenario could not be loaded or run.
-    #[error(transparent)]
-    Scenario(#[from] ScenarioError),
-    /// A published-figures file names a table, row or column the code does not know.
-    #[error("{path}: {what}")]
-    Published {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong.
-        what: String,
-    },
-}
+use crate::Error;
 
 /// The law names [`build_law`] accepts.
 #[must_use]
@@ -136,7 +82,7 @@ fn law_file<T: serde::de::DeserializeOwned>(path: &Path) -> Result<(T, ObserverC
     let obs = match t.remove("observer") {
         Some(toml::Value::Table(o)) => typed(o, path)?,
         Some(_) => {
-            return Err(Error::Published {
+            return Err(Error::Invalid {
                 path: path.to_path_buf(),
                 what: "observer must be a table".into(),
             });
@@ -281,7 +227,7 @@ impl PidLoop {
             PidGains::Parallel(typed(t, &gpath)?)
         };
         if !(file.pid_loop.force_per_unit_n.is_finite() && file.pid_loop.force_per_unit_n > 0.0) {
-            return Err(Error::Published {
+            return Err(Error::Invalid {
                 path: path.to_path_buf(),
                 what: "loop.force_per_unit_n must be finite and > 0".into(),
             });
@@ -291,7 +237,7 @@ impl PidLoop {
             .force_limit_n
             .is_some_and(|f| !(f.is_finite() && f > 0.0))
         {
-            return Err(Error::Published {
+            return Err(Error::Invalid {
                 path: path.to_path_buf(),
                 what: "loop.force_limit_n must be finite and > 0".into(),
             });
@@ -630,7 +576,7 @@ pub fn build_law(
     scenario: &Scenario,
 ) -> Result<Box<dyn ControlLaw>, Error> {
     let v = &scenario.vehicle;
-    let vehicle_err = |why| Error::Vehicle {
+    let vehicle_err = |why| Error::LawOnVehicle {
         law: name.to_string(),
         vehicle: v.name().to_string(),
         why,
@@ -702,7 +648,7 @@ pub fn build_law(
                 None => dt,
                 Some(toml::Value::Float(x)) if x.is_finite() && x >= dt => x,
                 Some(_) => {
-                    return Err(Error::Published {
+                    return Err(Error::Invalid {
                         path: path.to_path_buf(),
                         what: "sample_time_s must be a number >= the loop period".into(),
                     });

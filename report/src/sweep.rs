@@ -47,13 +47,14 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use plant::params::{LoadError, VehicleParams, load_vehicle};
-use plant::road::{RoadConfig, RoadError, Speed};
-use plant::scenario::{ControlLaw, Passive, RunMetrics, Scenario, ScenarioError, SurfaceName, run};
-use plant::sensors::{SensorConfig, SensorConfigError};
+use plant::params::{VehicleParams, load_vehicle};
+use plant::road::{RoadConfig, Speed};
+use plant::scenario::{ControlLaw, Passive, RunMetrics, Scenario, SurfaceName, run};
+use plant::sensors::SensorConfig;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::Error;
 use crate::laws::{AbsPidLaw, RuleAbsLaw};
 
 /// Name of the always-available sensor configuration: perfect sensors.
@@ -62,92 +63,6 @@ pub const NO_FAULT: &str = "none";
 /// Laws this module builds itself; every other name goes to
 /// [`crate::suspension::build_law`].
 pub const ABS_LAWS: [&str; 2] = ["abs_pid", "abs_rule_based"];
-
-/// Why a grid cannot be loaded, expanded or written.
-#[derive(Debug, thiserror::Error)]
-pub enum SweepError {
-    /// A file could not be read or written.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// The grid file is not valid TOML or has unknown keys.
-    #[error("{path}: {source}")]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        source: toml::de::Error,
-    },
-    /// A base scenario.
-    #[error("base {base:?}: {source}")]
-    Scenario {
-        /// The base's key.
-        base: String,
-        /// Why.
-        source: Box<ScenarioError>,
-    },
-    /// A vehicle file.
-    #[error("base {base:?}: vehicle {path}: {source}")]
-    Vehicle {
-        /// The base's key.
-        base: String,
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        source: Box<LoadError>,
-    },
-    /// A road file.
-    #[error("road {path}: {source}")]
-    Road {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        source: Box<RoadError>,
-    },
-    /// A sensor configuration.
-    #[error("sensor_faults.{name}: {source}")]
-    Sensors {
-        /// Its key.
-        name: String,
-        /// Why.
-        source: SensorConfigError,
-    },
-    /// A value out of range or a reference to nothing; names the key.
-    #[error("{path}: {key}: {message}")]
-    Invalid {
-        /// The grid file.
-        path: PathBuf,
-        /// The key at fault.
-        key: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// A controller cannot be built for a base it is listed for.
-    #[error("base {base:?}, controller {controller:?}: {message}")]
-    Law {
-        /// The base's key.
-        base: String,
-        /// The controller's key.
-        controller: String,
-        /// Why.
-        message: String,
-    },
-    /// A `--shard` argument that is not `i/n` with `0 <= i < n`.
-    #[error("shard {0:?}: expected i/n with 0 <= i < n (e.g. 0/4)")]
-    Shard(String),
-    /// A record could not be encoded or decoded.
-    #[error("{path}: {source}")]
-    Json {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        source: serde_json::Error,
-    },
-}
 
 /// A grid file as written.
 #[derive(Debug, Clone, Deserialize)]
@@ -271,9 +186,9 @@ impl Shard {
 }
 
 impl FromStr for Shard {
-    type Err = SweepError;
-    fn from_str(s: &str) -> Result<Self, SweepError> {
-        let bad = || SweepError::Shard(s.to_string());
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self, Error> {
+        let bad = || Error::Shard(s.to_string());
         let (i, n) = s.split_once('/').ok_or_else(bad)?;
         let index: usize = i.trim().parse().map_err(|_| bad())?;
         let count: usize = n.trim().parse().map_err(|_| bad())?;
@@ -372,13 +287,13 @@ impl Grid {
     ///
     /// # Errors
     /// The first problem found, naming the file and key.
-    pub fn load(path: impl AsRef<Path>) -> Result<Self, SweepError> {
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, Error> {
         let path = path.as_ref().to_path_buf();
-        let text = std::fs::read_to_string(&path).map_err(|source| SweepError::Io {
+        let text = std::fs::read_to_string(&path).map_err(|source| Error::Io {
             path: path.clone(),
             source,
         })?;
-        let file: GridFile = toml::from_str(&text).map_err(|source| SweepError::Parse {
+        let file: GridFile = toml::from_str(&text).map_err(|source| Error::Parse {
             path: path.clone(),
             source,
         })?;
@@ -390,9 +305,9 @@ impl Grid {
     /// # Errors
     /// As [`Grid::load`].
     #[allow(clippy::too_many_lines)]
-    pub fn from_file(file: GridFile, path: PathBuf) -> Result<Self, SweepError> {
+    pub fn from_file(file: GridFile, path: PathBuf) -> Result<Self, Error> {
         let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
-        let invalid = |key: String, message: &str| SweepError::Invalid {
+        let invalid = |key: String, message: &str| Error::InvalidKey {
             path: path.clone(),
             key,
             message: message.to_string(),
@@ -417,7 +332,7 @@ impl Grid {
                     "is reserved for perfect sensors",
                 ));
             }
-            s.validate().map_err(|source| SweepError::Sensors {
+            s.validate().map_err(|source| Error::Sensors {
                 name: name.clone(),
                 source,
             })?;
@@ -434,15 +349,14 @@ impl Grid {
             if !base_keys.insert(spec.key.clone()) {
                 return Err(invalid(at("key"), "is used by another base"));
             }
-            let mut scenario = Scenario::load(dir.join(&spec.scenario)).map_err(|source| {
-                SweepError::Scenario {
+            let mut scenario =
+                Scenario::load(dir.join(&spec.scenario)).map_err(|source| Error::BaseScenario {
                     base: spec.key.clone(),
                     source: Box::new(source),
-                }
-            })?;
+                })?;
             if let Some(v) = &spec.vehicle {
                 let vp = dir.join(v);
-                scenario.vehicle = load_vehicle(&vp).map_err(|source| SweepError::Vehicle {
+                scenario.vehicle = load_vehicle(&vp).map_err(|source| Error::BaseVehicle {
                     base: spec.key.clone(),
                     path: vp,
                     source: Box::new(source),
@@ -469,7 +383,7 @@ impl Grid {
                 let ctl = controllers
                     .get(c)
                     .ok_or_else(|| invalid(at("controllers"), &format!("no controller {c:?}")))?;
-                build_law(ctl, &scenario).map_err(|message| SweepError::Law {
+                build_law(ctl, &scenario).map_err(|message| Error::BaseController {
                     base: spec.key.clone(),
                     controller: c.clone(),
                     message,
@@ -503,7 +417,7 @@ impl Grid {
                 let i = if let Some(i) = road_paths.iter().position(|p| *p == rp) {
                     i
                 } else {
-                    let cfg = RoadConfig::load(&rp).map_err(|source| SweepError::Road {
+                    let cfg = RoadConfig::load(&rp).map_err(|source| Error::Road {
                         path: rp.clone(),
                         source: Box::new(source),
                     })?;
@@ -679,8 +593,8 @@ pub fn record_path(out_dir: &Path, key: &str) -> PathBuf {
 
 /// Writes `bytes` to `path` through a temporary file and a rename, so a reader (or a shard
 /// killed mid-write) never leaves a partial file under the final name.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
-    let io = |source| SweepError::Io {
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    let io = |source| Error::Io {
         path: path.to_path_buf(),
         source,
     };
@@ -697,10 +611,10 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
 /// Writes a record as pretty JSON to `runs/<key>.json` under `out_dir`; returns the path.
 ///
 /// # Errors
-/// [`SweepError::Io`], [`SweepError::Json`].
-pub fn write_record(out_dir: &Path, record: &RunRecord) -> Result<PathBuf, SweepError> {
+/// [`Error::Io`], [`Error::Json`].
+pub fn write_record(out_dir: &Path, record: &RunRecord) -> Result<PathBuf, Error> {
     let path = record_path(out_dir, &record.point.key);
-    let mut text = serde_json::to_vec_pretty(record).map_err(|source| SweepError::Json {
+    let mut text = serde_json::to_vec_pretty(record).map_err(|source| Error::Json {
         path: path.clone(),
         source,
     })?;
@@ -720,7 +634,7 @@ pub fn run_points(
     points: &[&RunPoint],
     out_dir: &Path,
     on_done: &(dyn Fn(&RunRecord) + Sync),
-) -> Result<Vec<RunRecord>, SweepError> {
+) -> Result<Vec<RunRecord>, Error> {
     points
         .par_iter()
         .map(|p| {
@@ -836,9 +750,9 @@ impl Index {
     /// every shard of an array job has finished).
     ///
     /// # Errors
-    /// [`SweepError::Io`] or [`SweepError::Json`] for a result file that cannot be read; a
-    /// file whose point differs from the grid's is [`SweepError::Invalid`].
-    pub fn of_files(grid: &Grid, out_dir: &Path) -> Result<Self, SweepError> {
+    /// [`Error::Io`] or [`Error::Json`] for a result file that cannot be read; a
+    /// file whose point differs from the grid's is [`Error::InvalidKey`].
+    pub fn of_files(grid: &Grid, out_dir: &Path) -> Result<Self, Error> {
         #[derive(Deserialize)]
         struct Stored {
             point: RunPoint,
@@ -855,15 +769,14 @@ impl Index {
                     missing.push(p.key.clone());
                     continue;
                 }
-                Err(source) => return Err(SweepError::Io { path, source }),
+                Err(source) => return Err(Error::Io { path, source }),
             };
-            let stored: Stored =
-                serde_json::from_slice(&text).map_err(|source| SweepError::Json {
-                    path: path.clone(),
-                    source,
-                })?;
+            let stored: Stored = serde_json::from_slice(&text).map_err(|source| Error::Json {
+                path: path.clone(),
+                source,
+            })?;
             if stored.point != *p {
-                return Err(SweepError::Invalid {
+                return Err(Error::InvalidKey {
                     path,
                     key: "point".into(),
                     message: "was written for a different grid point (the grid file changed?)"
@@ -871,7 +784,7 @@ impl Index {
                 });
             }
             let headline = match stored.metrics {
-                Some(v) => Some(headline_of_json(&v).ok_or_else(|| SweepError::Invalid {
+                Some(v) => Some(headline_of_json(&v).ok_or_else(|| Error::InvalidKey {
                     path: path.clone(),
                     key: "metrics".into(),
                     message: "lacks the ride or corner figures".into(),
@@ -953,8 +866,8 @@ impl Index {
     /// and `summary-shard-<i>-of-<n>.csv` (a shard) under `out_dir`; returns their paths.
     ///
     /// # Errors
-    /// [`SweepError::Io`].
-    pub fn write(&self, out_dir: &Path, shard: Shard) -> Result<Vec<PathBuf>, SweepError> {
+    /// [`Error::Io`].
+    pub fn write(&self, out_dir: &Path, shard: Shard) -> Result<Vec<PathBuf>, Error> {
         let suffix = if shard == Shard::ALL {
             String::new()
         } else {

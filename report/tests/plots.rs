@@ -5,10 +5,9 @@ use std::path::{Path, PathBuf};
 
 use plant::road::Speed;
 use plant::scenario::{ControlLaw, Passive, Scenario, SurfaceName, run};
+use report::Error;
 use report::laws::{AbsPidLaw, RuleAbsLaw};
-use report::plots::{
-    self, PLOT_SIZE, PlotError, Series, StopBar, run_plots, stopping_bars, surface_label,
-};
+use report::plots::{self, PLOT_SIZE, Series, StopBar, run_plots, stopping_bars, surface_label};
 
 fn root() -> &'static Path {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
@@ -308,7 +307,7 @@ fn bad_input_is_an_error_naming_it() {
         &[Series::new("short", vec![0.0, 1.0], vec![0.0])],
     )
     .unwrap_err();
-    assert!(matches!(e, PlotError::LengthMismatch { ref label, .. } if label == "short"));
+    assert!(matches!(e, Error::LengthMismatch { ref label, .. } if label == "short"));
     let e = plots::time_series(
         &dir.join("x"),
         "nothing here",
@@ -318,7 +317,7 @@ fn bad_input_is_an_error_naming_it() {
     .unwrap_err();
     assert!(e.to_string().contains("nothing here"), "{e}");
     let e = stopping_bars(&dir.join("b"), "no bars", &[]).unwrap_err();
-    assert!(matches!(e, PlotError::NoData { .. }));
+    assert!(matches!(e, Error::NoData { .. }));
     assert!(!dir.join("x.png").exists());
 }
 

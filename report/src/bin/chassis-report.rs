@@ -110,7 +110,7 @@ impl PlotList {
     fn add(
         &mut self,
         caption: &str,
-        drawn: Result<Vec<PathBuf>, plots::PlotError>,
+        drawn: Result<Vec<PathBuf>, report::Error>,
     ) -> anyhow::Result<()> {
         match drawn {
             Ok(files) => {
@@ -121,7 +121,7 @@ impl PlotList {
                     });
                 }
             }
-            Err(e @ plots::PlotError::Font { .. }) => return Err(e.into()),
+            Err(e @ report::Error::Font { .. }) => return Err(e.into()),
             Err(e) => eprintln!("chassis-report: plot {caption:?} left out: {e}"),
         }
         Ok(())

@@ -16,7 +16,8 @@ use plant::params::VehicleParams;
 use plant::scenario::{RunResult, Scenario, run};
 use serde::{Deserialize, Serialize};
 
-use super::{Error, PidLoop, build_law, read_table, typed};
+use super::{PidLoop, build_law, read_table, typed};
+use crate::Error;
 
 /// One table cell.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -81,7 +81,7 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
                 .row
                 .iter()
                 .find(|x| x.road == road && x.controller == law)
-                .ok_or_else(|| Error::Published {
+                .ok_or_else(|| Error::Invalid {
                     path: pp.clone(),
                     what: format!("no row for {road} / {law}"),
                 })?;

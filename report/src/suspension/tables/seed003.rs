@@ -79,7 +79,7 @@ pub fn seed003(c: &Configs) -> Result<SeedTable, Error> {
     let pubd: Seed003Published = typed(read_table(&pp)?, &pp)?;
     let s = c.scenario("seed003_bump_1hz.toml")?;
     let VehicleParams::QuarterHydraulic(hp) = &s.vehicle else {
-        return Err(Error::Vehicle {
+        return Err(Error::LawOnVehicle {
             law: "pid".into(),
             vehicle: s.vehicle.name().into(),
             why: "seed 003 needs the hydraulic quarter car",

@@ -33,7 +33,7 @@ struct Seed004Published {
 /// controller of `pid_seed004_root_locus.toml` stepped at that period. Returns the body
 /// displacement per tick.
 fn seed_loop_response(s: &Scenario, pid: &Pid) -> Result<Vec<f64>, Error> {
-    let bad = |what: &str| Error::Published {
+    let bad = |what: &str| Error::Invalid {
         path: s.path.clone(),
         what: what.into(),
     };
@@ -87,7 +87,7 @@ pub fn seed004(c: &Configs) -> Result<SeedTable, Error> {
     let pubd: Seed004Published = typed(read_table(&pp)?, &pp)?;
     let s = c.scenario("seed004_step.toml")?;
     let plant::road::Profile::Step(step) = &s.road.profile else {
-        return Err(Error::Published {
+        return Err(Error::Invalid {
             path: s.path.clone(),
             what: "seed 004's scenario must be a step road".into(),
         });
@@ -100,7 +100,7 @@ pub fn seed004(c: &Configs) -> Result<SeedTable, Error> {
         settling_band: 0.02,
     };
     let metrics = |y: &[f64]| {
-        step_metrics(y, fs, &spec).map_err(|e| Error::Published {
+        step_metrics(y, fs, &spec).map_err(|e| Error::Invalid {
             path: s.path.clone(),
             what: format!("step metrics: {e}"),
         })
@@ -108,7 +108,7 @@ pub fn seed004(c: &Configs) -> Result<SeedTable, Error> {
     let loop_file = "pid_seed004_loop.toml";
     let loop_path = c.controller(loop_file);
     let pid = Pid::new(PidLoop::load(&loop_path)?.pid_config(&s, &loop_path)?).map_err(|e| {
-        Error::Published {
+        Error::Invalid {
             path: loop_path.clone(),
             what: format!("gains: {e}"),
         }
