@@ -555,6 +555,11 @@ pub struct Seed000 {
     pub table4: Row,
     /// Table 5: six rows.
     pub table5: Vec<Row>,
+    /// Table 5's first row (passive with ABS) with the driver's pedal applied at once (ramp
+    /// 0 s) instead of the scenario's ramp, per surface: what the pedal ramp costs the ABS.
+    pub instant_pedal: Vec<(SurfaceName, Outcome)>,
+    /// The scenarios' pedal ramp, s.
+    pub pedal_ramp_s: f64,
     /// What differs from the seed and why.
     pub notes: Vec<String>,
 }
@@ -637,6 +642,41 @@ pub fn seed000_selected(
             Ok(Ok(plant::scenario::run(&sc, l.as_mut())?))
         })
         .collect();
+    // The ABS with an instant pedal (not part of the seed's tables).
+    let abs = TABLE5[0];
+    let instant: Vec<Result<Outcome, Error>> = SURFACES
+        .par_iter()
+        .map(|s| {
+            let mut sc = scenario(files, &abs, *s)?;
+            if let Some(b) = sc.file.braking.as_mut() {
+                b.ramp_s = 0.0;
+            }
+            let mut l = match law(files, &abs, &sc) {
+                Ok(l) => l,
+                Err(e) => {
+                    return Ok(Outcome::NotAvailable(crate::markdown::relative(
+                        &e.to_string(),
+                        &files.root,
+                    )));
+                }
+            };
+            let run = plant::scenario::run(&sc, l.as_mut())?;
+            let b = run
+                .metrics
+                .braking
+                .as_ref()
+                .ok_or_else(|| Error::NotBraking(files.scenario(*s)))?;
+            Ok(Outcome::Ran(Stop::from_summary(b)))
+        })
+        .collect();
+    let mut instant_pedal = Vec::new();
+    for (s, o) in SURFACES.into_iter().zip(instant) {
+        instant_pedal.push((s, o?));
+    }
+    let pedal_ramp_s = Scenario::load(files.scenario(SURFACES[0]))?
+        .file
+        .braking
+        .map_or(0.0, |b| b.ramp_s);
     let mut kept = Vec::new();
     let mut outcomes = Vec::new();
     for ((c, s), r) in jobs.iter().zip(results) {
@@ -723,6 +763,8 @@ pub fn seed000_selected(
         seed_mu,
         table4,
         table5: rows,
+        instant_pedal,
+        pedal_ramp_s,
         notes: Vec::new(),
     };
     out.notes = notes(&out);

@@ -190,6 +190,43 @@ pub fn seed000(t: &Seed000) -> String {
             if ok { "met" } else { "**not met**" }
         );
     }
+    let _ = writeln!(
+        s,
+        "\nThe driver's pedal reaches its pressure in {} s in these scenarios, and an ABS can only \
+         lower the pressure the driver applies. The same ABS ({}) with the pedal applied at once:\n",
+        fmt_num(t.pedal_ramp_s),
+        crate::braking::TABLE5[0].label
+    );
+    let _ = writeln!(
+        s,
+        "| surface | distance (m), instant pedal | × v0²/(2·μp·g) | with the {} s ramp | longest lock (s) |",
+        fmt_num(t.pedal_ramp_s)
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for (surface, o) in &t.instant_pedal {
+        let ramped = t
+            .abs_stops()
+            .find(|(c, x, _)| c.key == crate::braking::TABLE5[0].key && x == surface)
+            .map_or_else(
+                || "—".to_string(),
+                |(_, _, st)| format!("{:.3}", st.floor_ratio),
+            );
+        match o.stop() {
+            Some(st) => {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {:.3} | {ramped} | {} |",
+                    short_label(*surface),
+                    fmt_num(st.distance_m),
+                    st.floor_ratio,
+                    fmt_num(st.max_lock_s)
+                );
+            }
+            None => {
+                let _ = writeln!(s, "| {} | n/a | — | {ramped} | — |", short_label(*surface));
+            }
+        }
+    }
     let _ = writeln!(s, "\nNotes:\n");
     for n in &t.notes {
         let _ = writeln!(s, "- {n}");

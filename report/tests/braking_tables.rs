@@ -213,3 +213,40 @@ fn the_six_configurations_are_the_seeds() {
     assert_eq!(t.table5[5].cells[3].seed.time_s, 8.21);
     assert_eq!(t.table4.cells[2].seed.distance_m, 89.0);
 }
+
+/// The ABS with the pedal applied at once: within the 1.05 goal on every surface (the gap to
+/// it in Table 5 is the driver's pedal ramp, which an ABS cannot shorten), no wheel locked,
+/// and never longer than with the ramp by more than the run-to-run detail of the stop.
+#[test]
+fn abs_with_an_instant_pedal_meets_the_goal() {
+    let t = tables();
+    assert!(t.pedal_ramp_s > 0.0);
+    assert_eq!(t.instant_pedal.len(), SURFACES.len());
+    for (surface, o) in &t.instant_pedal {
+        let stop = o.stop().expect("the passive ABS runs in every build");
+        println!(
+            "{surface:?}: instant pedal {:.3}× the floor",
+            stop.floor_ratio
+        );
+        assert!(
+            stop.floor_ratio <= 1.05,
+            "{surface:?}: {}",
+            stop.floor_ratio
+        );
+        assert!(
+            stop.max_lock_s <= MAX_LOCK_S,
+            "{surface:?}: lock {}",
+            stop.max_lock_s
+        );
+        let ramped = t
+            .abs_stops()
+            .find(|(c, s, _)| c.key == TABLE5[0].key && s == surface)
+            .map(|(_, _, st)| st.floor_ratio)
+            .unwrap();
+        assert!(
+            stop.floor_ratio <= ramped + 0.005,
+            "{surface:?}: {} vs {ramped}",
+            stop.floor_ratio
+        );
+    }
+}
