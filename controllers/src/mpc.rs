@@ -1226,6 +1226,21 @@ impl Mpc {
 
     /// Solves the full QP (every row) with `q` and `b` already in `state`; on success writes
     /// the moves into `state.du_seq`.
+    /// After a solve whose active rows are in `state.act`: the polish (when configured)
+    /// replaces the move sequence by the certified optimum, and the active rows (of the `m`
+    /// constraint rows) are kept as the next tick's first screening set.
+    fn polish_and_remember(&self, state: &mut MpcState, tally: &mut QpTally, m: usize) {
+        if self.config.solver.polish
+            && let Some(eps) = self.polish(state)
+        {
+            state.du_seq.copy_from(&state.du_try);
+            tally.slack = eps;
+            tally.polished = true;
+        }
+        state.warm.clear();
+        state.warm.extend(state.act.iter().filter(|&&r| r < m));
+    }
+
     fn solve_full(&self, state: &mut MpcState, tally: &mut QpTally) -> bool {
         let nv = self.phi_y.ncols();
         let Some(solver) = state.solver.as_mut() else {
@@ -1253,15 +1268,7 @@ impl Mpc {
         if self.config.solver.polish || !state.reduced.is_empty() {
             let m = self.a_du.nrows();
             active_rows(solver, 0..m, self.soft().then_some(m), m, &mut state.act);
-            if self.config.solver.polish
-                && let Some(eps) = self.polish(state)
-            {
-                state.du_seq.copy_from(&state.du_try);
-                tally.slack = eps;
-                tally.polished = true;
-            }
-            state.warm.clear();
-            state.warm.extend(state.act.iter().filter(|&&r| r < m));
+            self.polish_and_remember(state, tally, m);
         }
         true
     }
@@ -1512,15 +1519,7 @@ impl Mpc {
                     m,
                     &mut state.act,
                 );
-                if self.config.solver.polish
-                    && let Some(eps) = self.polish(state)
-                {
-                    state.du_seq.copy_from(&state.du_try);
-                    tally.slack = eps;
-                    tally.polished = true;
-                }
-                state.warm.clear();
-                state.warm.extend(state.act.iter().filter(|&&r| r < m));
+                self.polish_and_remember(state, tally, m);
                 return true;
             }
             if self.config.solver.polish {
