@@ -1356,6 +1356,11 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
         abs_pressure_slew_kpa_per_s: abs_slew * 1000.0,
         stale_input_ns: ms_to_ns(stale),
     };
+    check_abs_rate_within_gate(&abs, &limits).map_err(|problem| ConfigError::Rule {
+        path: shown.into(),
+        key: "abs.params_file",
+        problem,
+    })?;
 
     // [timeouts]
     let t = &raw.timeouts;
@@ -1601,6 +1606,32 @@ fn validate_abs(raw: &RawAbs, dir: &Path, v: &VehicleGeometry) -> Result<AbsConf
         }
     }
     Ok(out)
+}
+
+/// The PID slip ABS limits its own command rate so its anti-windup knows the command that is
+/// applied; the safety gate slews ABS_CMD again at `limits.abs_pressure_slew_kpa_per_ms`. A law
+/// rate above the gate's (or none, 0) lets the gate cut a step the law believes applied, and
+/// the integrator winds up into wheel lock, so it is refused.
+fn check_abs_rate_within_gate(abs: &AbsConfig, limits: &Limits) -> Result<(), String> {
+    let Some(pid) = &abs.pid else {
+        return Ok(());
+    };
+    let gate = limits.abs_pressure_slew_kpa_per_s;
+    let rate = pid.pressure_rate_kpa_per_s;
+    if rate > 0.0 && rate <= gate {
+        return Ok(());
+    }
+    let law = if rate > 0.0 {
+        format!("pressure_rate_kpa_per_s = {rate} kPa/s")
+    } else {
+        "pressure_rate_kpa_per_s = 0 (no rate limit)".to_string()
+    };
+    Err(format!(
+        "{law} exceeds the safety gate's limits.abs_pressure_slew_kpa_per_ms = {} kPa/ms \
+         ({gate} kPa/s): the gate would slew a command the law believes applied \
+         (allowed: 0 < pressure_rate_kpa_per_s <= limits.abs_pressure_slew_kpa_per_ms·1000)",
+        gate / 1000.0
+    ))
 }
 
 fn validate_valves(raw: &RawValves, dir: &Path) -> Result<ValveConfig, KeyProblem> {

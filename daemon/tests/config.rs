@@ -247,3 +247,106 @@ fn pid_and_bus_set_errors_name_the_key() {
         assert_eq!(err.lines().count(), 1, "{err}");
     }
 }
+
+/// [`common::BASE`] on the braking car with the PID slip ABS of `params` (a path) and the
+/// gate's ABS slew `slew` kPa/ms.
+fn pid_abs_config(params: &str, slew: f64) -> String {
+    format!(
+        "{}\n[abs]\nlaw = \"pid-slip\"\nparams_file = \"{params}\"\n",
+        common::BASE
+            .replace("seed001_full.toml", "seed000_air_full.toml")
+            .replace(
+                "force_slew_n_per_ms = 500.0",
+                &format!("force_slew_n_per_ms = 500.0\nabs_pressure_slew_kpa_per_ms = {slew:?}"),
+            )
+    )
+}
+
+#[test]
+fn a_pid_abs_rate_above_the_safety_gate_slew_is_refused_naming_both_keys() {
+    let seed = "../controllers/abs_pid_seed000.toml";
+    // The shipped PID ABS limits its command to 200 kPa/ms, the gate's default: it loads, and
+    // at a gate of exactly its rate too.
+    let c = load_text(&pid_abs_config(seed, 200.0)).unwrap_or_else(|e| panic!("{e}"));
+    let rate = c
+        .abs
+        .pid
+        .expect("PID ABS parameters")
+        .pressure_rate_kpa_per_s;
+    assert_eq!(rate, 200_000.0);
+    assert_eq!(c.limits.abs_pressure_slew_kpa_per_s, rate);
+    // A gate slower than the law's rate limit: refused, naming both keys and both values.
+    let err = load_text(&pid_abs_config(seed, 150.0))
+        .unwrap_err()
+        .to_string();
+    assert_eq!(err.lines().count(), 1, "{err}");
+    for needle in [
+        "abs.params_file",
+        "pressure_rate_kpa_per_s = 200000 kPa/s",
+        "limits.abs_pressure_slew_kpa_per_ms = 150 kPa/ms",
+    ] {
+        assert!(err.contains(needle), "lacks {needle:?}: {err}");
+    }
+    // A law with no rate limit of its own (0) believes every step applied: refused too.
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("abs-rate");
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let text =
+        std::fs::read_to_string(root.join("configs/controllers/abs_pid_seed000.toml")).unwrap();
+    assert!(text.contains("pressure_rate_kpa_per_s = 200000.0"));
+    let unlimited = dir.join("abs_pid_unlimited.toml");
+    std::fs::write(
+        &unlimited,
+        text.replace(
+            "pressure_rate_kpa_per_s = 200000.0",
+            "pressure_rate_kpa_per_s = 0.0",
+        ),
+    )
+    .unwrap();
+    let err = load_text(&pid_abs_config(&unlimited.display().to_string(), 200.0))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("pressure_rate_kpa_per_s = 0 (no rate limit)")
+            && err.contains("limits.abs_pressure_slew_kpa_per_ms = 200 kPa/ms"),
+        "{err}"
+    );
+
+    // Through the binary: exit 78 with the one-line error.
+    let cfg = dir.join("slow_gate.toml");
+    let abs_root = |t: String| {
+        t.replace(
+            "../vehicles",
+            &root.join("configs/vehicles").display().to_string(),
+        )
+        .replace(
+            "../controllers",
+            &root.join("configs/controllers").display().to_string(),
+        )
+    };
+    std::fs::write(&cfg, abs_root(pid_abs_config(seed, 150.0))).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_chassisd"))
+        .arg("check-config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(78), "{err}");
+    assert!(
+        err.contains("pressure_rate_kpa_per_s")
+            && err.contains("limits.abs_pressure_slew_kpa_per_ms"),
+        "{err}"
+    );
+    let ok = dir.join("gate_at_rate.toml");
+    std::fs::write(&ok, abs_root(pid_abs_config(seed, 200.0))).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_chassisd"))
+        .arg("check-config")
+        .arg(&ok)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
