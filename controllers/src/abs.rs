@@ -10,7 +10,7 @@
 //!   ([`SlipSchedule`], with the reference speed bridged between its frames);
 //! * [`RuleAbs`]: a rule-based (phase/threshold) baseline in the style of the classic Bosch
 //!   cycle — pressure build, hold, release on slip and wheel-deceleration thresholds, on a
-//!   low-passed wheel speed;
+//!   low-passed wheel speed, with a memory of the pressure a release began at;
 //! * [`Levelling`]: air-spring ride-height levelling with a hysteresis deadband → valve
 //!   command in `[−1, 1]` per corner.
 //!
@@ -175,6 +175,12 @@ pub enum AbsConfigError {
     /// `release_rate_kpa_per_s`.
     #[error("abs.release_rate_kpa_per_s: must be finite and > 0 kPa/s")]
     ReleaseRate,
+    /// `abs.deep_slip_threshold`.
+    #[error("abs.deep_slip_threshold: must be in [slip_threshold, 1)")]
+    DeepSlipThreshold,
+    /// `abs.rebuild_fraction`.
+    #[error("abs.rebuild_fraction: must be in [0, 1]")]
+    RebuildFraction,
     /// `levelling.deadband_m` / `levelling.activation_band_m`.
     #[error(
         "levelling.deadband_m/activation_band_m: must satisfy 0 <= deadband_m <= activation_band_m, finite"
@@ -578,6 +584,10 @@ pub struct RuleAbsConfig {
     pub accel_high_threshold_mps2: f64,
     /// Slip threshold `λ1` that triggers a release.
     pub slip_threshold: f64,
+    /// Deep-slip threshold `λ2 ≥ λ1`: in the hold after a release, a wheel above it that does
+    /// not re-accelerate past `+a` is released further. Without it a wheel that slides into
+    /// lock slower than `−a` (low μ, or a sensor that drops frames) stays held, locked.
+    pub deep_slip_threshold: f64,
     /// Pressure build rate, kPa/s.
     pub build_rate_kpa_per_s: f64,
     /// Slow (stepped) re-build rate after a release, kPa/s.
@@ -595,6 +605,12 @@ pub struct RuleAbsConfig {
     /// releasing. The two cascaded lags trade that noise for delay.
     #[serde(default)]
     pub wheel_speed_filter_s: f64,
+    /// After a release the command re-builds at the build rate up to this fraction of the
+    /// command at which the release began, then at the slow rate (0: slow rate from the
+    /// start, the plain cycle). The classic cycle's memory of the lock pressure: the slow
+    /// steps are spent only near the pressure that made the wheel unstable.
+    #[serde(default)]
+    pub rebuild_fraction: f64,
 }
 
 /// Phase of the rule-based cycle, per wheel.
@@ -637,11 +653,16 @@ pub struct RuleAbsState {
     /// Low-passed wheel circumferential speed, m/s.
     speed: [f64; WHEELS],
     primed: [bool; WHEELS],
+    /// Command when the last release began, kPa (0 before the first).
+    release_from: [f64; WHEELS],
 }
 
 /// Rule-based (phase/threshold) ABS.
 ///
-/// Transitions per wheel, with `a_w = Rw·ω̇`, `S` the slip, `p` the command:
+/// The industry baseline beside seed 000's slip control: the Bosch-style cycle on wheel
+/// deceleration `−a`, re-acceleration `+a`/`+A` and slip `λ1` thresholds. Transitions per
+/// wheel, with `a_w = Rw·ω̇`, `S` the slip, `p` the command, `p_r` the command when the last
+/// release began and `f` the rebuild fraction:
 ///
 /// | phase | pressure | to | when |
 /// |---|---|---|---|
@@ -649,12 +670,19 @@ pub struct RuleAbsState {
 /// | Build | `min(p + build·dt, demand)` | Release / Hold | `S > λ1` / `a_w ≤ −a` |
 /// | Hold | held | Release / SlowBuild | `S > λ1` / `a_w > −a` |
 /// | Release | `max(p − release·dt, 0)` | HoldAfterRelease | `a_w > −a` |
-/// | HoldAfterRelease | held | Build / SlowBuild / Release | `a_w ≥ +A` / `a_w < +a` and `S ≤ λ1` / `a_w ≤ −a` and `S > λ1` |
-/// | SlowBuild | `min(p + slow·dt, demand)` | Release / Build | `a_w ≤ −a` or `S > λ1` / `p` reached demand |
+/// | HoldAfterRelease | held | SlowBuild / Release / SlowBuild | `a_w ≥ +A` / (`a_w ≤ −a` and `S > λ1`) or (`S > λ2` and `a_w < +a`) / `a_w < +a` and `S ≤ λ1` |
+/// | SlowBuild | up to `f·p_r` at the build rate, then `p + slow·dt`, at most demand | Release / Build | `a_w ≤ −a` or `S > λ1` / `p` reached demand |
 ///
 /// Any phase goes to Inactive when the speed falls below the minimum or the demand is 0.
 /// Transitions are evaluated on this tick's measurements first, then the new phase's
 /// pressure law is applied. The pressure never exceeds the demand.
+///
+/// Two rules differ from the plain cycle, both measured on the seed 000 Table 4 stops
+/// (`configs/controllers/abs_rule_based.toml`): a high re-acceleration `+A` re-builds fast
+/// only up to `f·p_r`, not to the demand (at low speed on snow every recovery passed `+A`
+/// and the fast build to the demand locked the wheels again each cycle); and a
+/// wheel past `λ2` that does not re-accelerate is released further (a wheel sliding into lock
+/// slower than `−a` otherwise stayed held, locked, for seconds).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RuleAbs {
     config: RuleAbsConfig,
@@ -688,6 +716,9 @@ impl RuleAbs {
         if !(c.slip_threshold > 0.0 && c.slip_threshold < 1.0) {
             return Err(E::SlipThreshold);
         }
+        if !(c.deep_slip_threshold >= c.slip_threshold && c.deep_slip_threshold < 1.0) {
+            return Err(E::DeepSlipThreshold);
+        }
         if !finite_pos(c.build_rate_kpa_per_s) {
             return Err(E::BuildRate);
         }
@@ -701,6 +732,9 @@ impl RuleAbs {
         }
         if !(finite_nonneg(c.wheel_accel_filter_s) && finite_nonneg(c.wheel_speed_filter_s)) {
             return Err(E::Filter);
+        }
+        if !(c.rebuild_fraction >= 0.0 && c.rebuild_fraction <= 1.0) {
+            return Err(E::RebuildFraction);
         }
         Ok(Self { config })
     }
@@ -738,8 +772,10 @@ impl RuleAbs {
             }
             AbsPhase::HoldAfterRelease => {
                 if a_w >= c.accel_high_threshold_mps2 {
-                    AbsPhase::Build
-                } else if decel && slip_high {
+                    AbsPhase::SlowBuild
+                } else if (decel && slip_high)
+                    || (s > c.deep_slip_threshold && a_w < c.accel_threshold_mps2)
+                {
                     AbsPhase::Release
                 } else if a_w < c.accel_threshold_mps2 && !slip_high {
                     AbsPhase::SlowBuild
@@ -816,7 +852,10 @@ impl Controller for RuleAbs {
                 self.transition(state.phase[w], s, a_w, p_prev, demand)
             };
             let p = match phase {
-                AbsPhase::Inactive => demand,
+                AbsPhase::Inactive => {
+                    state.release_from[w] = 0.0;
+                    demand
+                }
                 AbsPhase::Build => {
                     if state.phase[w] == AbsPhase::Inactive {
                         // First tick of braking: the pressure the driver already asked for.
@@ -826,8 +865,20 @@ impl Controller for RuleAbs {
                     }
                 }
                 AbsPhase::Hold | AbsPhase::HoldAfterRelease => p_prev,
-                AbsPhase::Release => p_prev - c.release_rate_kpa_per_s * h,
-                AbsPhase::SlowBuild => p_prev + c.slow_build_rate_kpa_per_s * h,
+                AbsPhase::Release => {
+                    if state.phase[w] != AbsPhase::Release {
+                        state.release_from[w] = p_prev;
+                    }
+                    p_prev - c.release_rate_kpa_per_s * h
+                }
+                AbsPhase::SlowBuild => {
+                    let fast_to = c.rebuild_fraction * state.release_from[w];
+                    if p_prev < fast_to {
+                        (p_prev + c.build_rate_kpa_per_s * h).min(fast_to)
+                    } else {
+                        p_prev + c.slow_build_rate_kpa_per_s * h
+                    }
+                }
             }
             .clamp(0.0, demand);
             state.phase[w] = phase;

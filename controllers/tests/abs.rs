@@ -230,11 +230,13 @@ fn rule_cfg() -> RuleAbsConfig {
         accel_threshold_mps2: 5.0,
         accel_high_threshold_mps2: 30.0,
         slip_threshold: 0.15,
+        deep_slip_threshold: 0.3,
         build_rate_kpa_per_s: 100_000.0,
         slow_build_rate_kpa_per_s: 4000.0,
         release_rate_kpa_per_s: 150_000.0,
         wheel_accel_filter_s: 0.0,
         wheel_speed_filter_s: 0.0,
+        rebuild_fraction: 0.0,
     }
 }
 
@@ -290,8 +292,10 @@ fn rule_based_cycle_hand_case() {
 }
 
 #[test]
-fn rule_based_high_reacceleration_rebuilds_fast() {
-    let abs = RuleAbs::new(rule_cfg()).unwrap();
+fn rule_based_rebuilds_fast_only_up_to_the_remembered_release_pressure() {
+    let mut cfg = rule_cfg();
+    cfg.rebuild_fraction = 0.9;
+    let abs = RuleAbs::new(cfg).unwrap();
     let mut s = abs.new_state();
     let step = |s: &mut _, vw: f64, dt: f64| {
         abs.step(
@@ -305,12 +309,88 @@ fn rule_based_high_reacceleration_rebuilds_fast() {
         )
     };
     step(&mut s, 20.0, 0.01);
-    step(&mut s, 16.0, 0.01); // S 0.2 > λ1: release 6500
+    step(&mut s, 16.0, 0.01); // S 0.2 > λ1: release from 8000, to 6500
     step(&mut s, 15.9, 0.01); // hold after release
-    // a_w = (16.5 − 15.9)/0.01 = +60 ≥ +A: build at the fast rate, 6500 + 1000
+    // a_w = (16.5 − 15.9)/0.01 = +60 ≥ +A: re-build at the fast rate, 6500 + 1000, but only
+    // up to 0.9 × 8000 = 7200 (the pressure the release began at, times the fraction) ...
     let o = step(&mut s, 16.5, 0.01);
-    assert_eq!(o.phase[3], AbsPhase::Build);
-    assert_abs_diff_eq!(o.pressure_kpa[3], 7500.0, epsilon = 1e-9);
+    assert_eq!(o.phase[3], AbsPhase::SlowBuild);
+    assert_abs_diff_eq!(o.pressure_kpa[3], 7200.0, epsilon = 1e-9);
+    // ... then at the slow rate: 7200 + 4000·0.01 (S = 0.14 ≤ λ1).
+    let o = step(&mut s, 17.2, 0.01);
+    assert_eq!(o.phase[3], AbsPhase::SlowBuild);
+    assert_abs_diff_eq!(o.pressure_kpa[3], 7240.0, epsilon = 1e-9);
+    // Without the memory (fraction 0) the whole re-build is slow: 6500 + 40.
+    let abs = RuleAbs::new(rule_cfg()).unwrap();
+    let mut s = abs.new_state();
+    let step = |s: &mut _, vw: f64| {
+        abs.step(
+            s,
+            &AbsInput {
+                wheel_speed_radps: [vw / 0.3; 4],
+                reference_speed_mps: 20.0,
+                driver_demand_kpa: [8000.0; 4],
+            },
+            0.01,
+        )
+    };
+    for vw in [20.0, 16.0, 15.9] {
+        step(&mut s, vw);
+    }
+    let o = step(&mut s, 16.5);
+    assert_eq!(o.phase[3], AbsPhase::SlowBuild);
+    assert_abs_diff_eq!(o.pressure_kpa[3], 6540.0, epsilon = 1e-9);
+}
+
+#[test]
+fn rule_based_releases_a_wheel_that_slides_into_lock_slower_than_the_decel_threshold() {
+    // After a release the wheel keeps losing speed at −10 m/s² (gentler than −a = 16): with
+    // the deep-slip rule it is released again once S passes λ2 = 0.3; with λ2 out of reach
+    // (0.99) the hold goes on while the wheel slides to 95 % slip — the lock the rule prevents.
+    let run = |deep: f64| {
+        let mut cfg = rule_cfg();
+        cfg.deep_slip_threshold = deep;
+        let abs = RuleAbs::new(cfg).unwrap();
+        let mut s = abs.new_state();
+        let mut trace = Vec::new();
+        // (ω·Rw, dt): build, release at S = 0.2, hold (a_w = −10), then −1 m/s per 0.1 s.
+        let mut script = vec![(20.0, 0.01), (16.0, 0.01), (15.9, 0.01)];
+        script.extend((1..=15).map(|k| ((15.9 - f64::from(k)).max(0.0), 0.1)));
+        for (vw, dt) in script {
+            let o = abs.step(
+                &mut s,
+                &AbsInput {
+                    wheel_speed_radps: [vw / 0.3; 4],
+                    reference_speed_mps: 20.0,
+                    driver_demand_kpa: [8000.0; 4],
+                },
+                dt,
+            );
+            trace.push((vw, o.phase[0], o.pressure_kpa[0]));
+        }
+        trace
+    };
+    let with = run(0.3);
+    assert_eq!(with[1].1, AbsPhase::Release);
+    assert_eq!(with[2].1, AbsPhase::HoldAfterRelease);
+    // ω·Rw 13.9 is S = 0.305 > λ2 with a_w = −10 < +a: the first such tick releases.
+    let again = with
+        .iter()
+        .skip(2)
+        .position(|&(_, ph, _)| ph == AbsPhase::Release)
+        .map(|k| k + 2)
+        .expect("released again");
+    assert_abs_diff_eq!(with[again].0, 13.9, epsilon = 1e-9);
+    assert!(with[again].2 < 6500.0);
+    let without = run(0.99);
+    assert!(
+        without[2..]
+            .iter()
+            .all(|&(_, ph, p)| ph == AbsPhase::HoldAfterRelease && p == 6500.0),
+        "{without:?}"
+    );
+    // Held at 6500 kPa down to ω·Rw = 0.9 m/s at 20 m/s: 95 % slip.
+    assert!(without.last().unwrap().0 < 1.0);
 }
 
 #[test]
@@ -402,6 +482,16 @@ fn configs_load_and_validation_names_the_parameter() {
     let mut c = rule_cfg();
     c.wheel_speed_filter_s = f64::NAN;
     assert_eq!(RuleAbs::new(c), Err(AbsConfigError::Filter));
+    let mut c = rule_cfg();
+    c.deep_slip_threshold = 0.1;
+    let e = RuleAbs::new(c).unwrap_err();
+    assert_eq!(e, AbsConfigError::DeepSlipThreshold);
+    assert!(e.to_string().starts_with("abs.deep_slip_threshold"));
+    let mut c = rule_cfg();
+    c.rebuild_fraction = 1.5;
+    let e = RuleAbs::new(c).unwrap_err();
+    assert_eq!(e, AbsConfigError::RebuildFraction);
+    assert!(e.to_string().starts_with("abs.rebuild_fraction"));
 }
 
 /// The seed form with a command rate limit of 200 kPa/ms (400 kPa per 2 ms tick).

@@ -3,7 +3,8 @@
 //! 1.10 × v0²/(2·μp·g) with no wheel locked for more than 100 ms above 2 m/s, and within the
 //! figures it reaches (1.089 / 1.040 / 1.004 / 0.952 × on dry asphalt / wet asphalt / wet
 //! earth / snow, each asserted with a 0.006 margin); the rule-based baseline must beat locked
-//! wheels, and complete its stops with 0.5 rad/s of wheel-speed noise. No stop may beat the physics: the floor
+//! wheels at 21.6 and 15 m/s with and without 0.5 rad/s of wheel-speed noise, with no wheel
+//! locked for more than 100 ms, and stop within its own figures. No stop may beat the physics: the floor
 //! with rolling resistance and drag is integrated here independently of the report's closed
 //! form. The ABS command reaches the plant as ABS_CMD does over the bus (every second 2 ms
 //! tick), so these are the stops the daemon path makes too (daemon/tests/abs_daemon_path.rs).
@@ -135,39 +136,119 @@ fn lock(l: &[f64]) -> f64 {
     l.iter().copied().fold(0.0, f64::max)
 }
 
-#[test]
-fn rule_based_abs_completes_stops_with_noisy_wheel_speeds() {
-    // The sweep's noisy wheel-speed sensor: 0.5 rad/s white noise on every wheel.
-    for s in ["dry_asphalt", "wet_asphalt", "wet_earth", "snow"] {
-        let mut sc =
-            Scenario::load(root().join(format!("configs/scenarios/seed000_braking_{s}.toml")))
-                .unwrap();
-        let p = run(&sc, &mut Passive).unwrap().metrics.braking.unwrap();
+/// The rule-based ABS's stops from 21.6 m/s with exact wheel speeds as reached
+/// (`configs/controllers/abs_rule_based.toml`), × v0²/(2·μp·g).
+const RULE_REACHED: [(&str, f64); 4] = [
+    ("dry_asphalt", 1.141),
+    ("wet_asphalt", 1.083),
+    ("wet_earth", 1.063),
+    ("snow", 1.060),
+];
+
+/// Seed 000's stop on `surface` from `v0`, with the sweep's noisy wheel-speed sensor
+/// (0.5 rad/s white noise on every wheel) or exact wheel speeds.
+fn stop_scenario(surface: &str, v0: f64, noisy: bool) -> Scenario {
+    let mut sc =
+        Scenario::load(root().join(format!("configs/scenarios/seed000_braking_{surface}.toml")))
+            .unwrap();
+    sc.file.braking.as_mut().unwrap().initial_speed_mps = v0;
+    if noisy {
         sc.file.sensors.wheel_speed.noise_std = 0.5;
         sc.file.sensors.seed = 11;
-        let mut rule = RuleAbsLaw::new(
-            &root().join("configs/controllers/abs_rule_based.toml"),
-            &sc.vehicle,
-        )
-        .unwrap();
-        let r = run(&sc, &mut rule)
-            .unwrap_or_else(|e| panic!("{s}: the rule-based ABS does not stop: {e}"))
-            .metrics
-            .braking
-            .unwrap();
+    }
+    sc
+}
+
+/// Every stop of the rule-based ABS in `config` at 21.6 and 15 m/s on the four surfaces,
+/// with and without wheel-speed noise: (what, stop ÷ locked wheels' stop, longest lock, stop ÷
+/// v0²/(2·μp·g)).
+fn rule_based_stops(config: &Path) -> Vec<(String, f64, f64, f64)> {
+    let mut out = Vec::new();
+    for (s, _) in RULE_REACHED {
+        for v0 in [21.6, 15.0] {
+            let locked = run(&stop_scenario(s, v0, false), &mut Passive)
+                .unwrap()
+                .metrics
+                .braking
+                .unwrap();
+            for noisy in [false, true] {
+                let sc = stop_scenario(s, v0, noisy);
+                let mut rule = RuleAbsLaw::new(config, &sc.vehicle).unwrap();
+                let what = format!("{s} {v0} m/s{}", if noisy { " noisy" } else { "" });
+                let r = run(&sc, &mut rule)
+                    .unwrap_or_else(|e| panic!("{what}: the rule-based ABS does not stop: {e}"))
+                    .metrics
+                    .braking
+                    .unwrap();
+                out.push((
+                    what,
+                    r.stopping_distance_m / locked.stopping_distance_m,
+                    lock(&r.lock_time_s),
+                    r.stopping_distance_m / r.distance_floor_m,
+                ));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn rule_based_abs_beats_locked_wheels_with_and_without_wheel_speed_noise() {
+    let shipped = root().join("configs/controllers/abs_rule_based.toml");
+    let stops = rule_based_stops(&shipped);
+    for (what, vs_locked, locked_s, ratio) in &stops {
         println!(
-            "{s:<13} rule-based with noise {:6.1} m ({:.3}×), locked wheels {:6.1} m",
-            r.stopping_distance_m,
-            r.stopping_distance_m / r.distance_floor_m,
-            p.stopping_distance_m
-        );
-        // It completes the stop, with no long lock; beating locked wheels is asked of the
-        // noise-free cycle (above): on dry asphalt the noise costs 10 % (1.30× the floor).
-        assert!(r.stopping_distance_m < 1.35 * r.distance_floor_m, "{s}");
-        assert!(
-            lock(&r.lock_time_s) <= 0.2,
-            "{s}: locked {:?}",
-            r.lock_time_s
+            "{what:<26} {ratio:.3}× v²/(2μg), {vs_locked:.3}× the locked wheels' stop, lock {locked_s:.3} s"
         );
     }
+    for (what, vs_locked, locked_s, _) in &stops {
+        // (a) shorter than with locked wheels; (b) no wheel locked for 100 ms above 2 m/s (the
+        // lock time is the total per wheel, so no single lock is longer either).
+        assert!(
+            *vs_locked < 1.0,
+            "{what}: {vs_locked:.3}× the locked wheels' stop"
+        );
+        assert!(*locked_s <= 0.1, "{what}: a wheel locked {locked_s:.3} s");
+    }
+    // (c) as reached without noise from 21.6 m/s, with a small margin.
+    for (s, reached) in RULE_REACHED {
+        let (_, _, _, ratio) = stops
+            .iter()
+            .find(|(w, ..)| *w == format!("{s} 21.6 m/s"))
+            .unwrap();
+        assert!(
+            *ratio <= reached + 0.006,
+            "{s}: {ratio:.3}× v²/(2μg), reached {reached}×"
+        );
+    }
+
+    // The same check fails on the cycle without the memory of the release pressure (the
+    // re-build slow from the start, as before): on wet asphalt from 15 m/s it stops longer
+    // than with locked wheels.
+    let text = std::fs::read_to_string(&shipped).unwrap();
+    assert!(text.contains("\nrebuild_fraction = "));
+    let plain: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("rebuild_fraction") {
+                "rebuild_fraction = 0.0"
+            } else {
+                l
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("abs-rule-plain");
+    std::fs::create_dir_all(&dir).unwrap();
+    let plain_path = dir.join("abs_rule_based.toml");
+    std::fs::write(&plain_path, plain).unwrap();
+    let worst = rule_based_stops(&plain_path)
+        .into_iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap();
+    println!(
+        "without the rebuild memory, worst: {} {:.3}×",
+        worst.0, worst.1
+    );
+    assert!(worst.1 >= 1.0, "the plain cycle passes: {worst:?}");
 }
