@@ -601,7 +601,7 @@ pub struct RuleAbsConfig {
     /// before the slip and the acceleration are formed, s (0: unfiltered). The thresholds act
     /// on a derivative, which amplifies wheel-speed noise: 0.5 rad/s of white noise on 0.3 m
     /// wheels reads as ≈ 27 m/s² RMS of wheel acceleration behind a 5 ms acceleration filter
-    /// alone (controllers/tests/abs.rs), against thresholds of 16–30 m/s², and the cycle keeps
+    /// alone (controllers/tests/abs.rs), against thresholds of 9–30 m/s², and the cycle keeps
     /// releasing. The two cascaded lags trade that noise for delay.
     #[serde(default)]
     pub wheel_speed_filter_s: f64,
