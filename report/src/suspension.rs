@@ -369,7 +369,7 @@ impl PidAdapter {
 }
 
 /// Largest force the command message carries, N (ACTUATOR_FORCE_CMD range).
-fn force_cmd_limit() -> f64 {
+pub(crate) fn force_cmd_limit() -> f64 {
     use chassis_can::Message;
     chassis_can::messages::ActuatorForceCmd::DEF.signals[2].max
 }

@@ -266,6 +266,13 @@ fn seed004_step_response() {
     // The same gains through the bus's force actuator are reported beside, with a note.
     assert!(t.rows[2].label.contains("force between body and wheel"));
     assert!(t.notes.iter().any(|n| n.contains("between body and wheel")));
+    // Measured on the plant: the force within the command's range, the tire on the road.
+    assert!(t.constraints_satisfied);
+    assert!(
+        t.notes
+            .iter()
+            .any(|n| n.starts_with("Constraints on the plant"))
+    );
 }
 
 #[test]

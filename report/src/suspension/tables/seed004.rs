@@ -8,6 +8,7 @@ use plant::models::QuarterCar;
 use plant::road::{Road, Wheel};
 
 use super::*;
+use crate::suspension::force_cmd_limit;
 
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -113,9 +114,26 @@ pub fn seed004(c: &Configs) -> Result<SeedTable, Error> {
             what: format!("gains: {e}"),
         }
     })?;
-    let passive = metrics(&run_law(c, &s, "passive", None)?.log.column(1))?;
+    let passive_run = run_law(c, &s, "passive", None)?;
+    let in_loop_run = run_law(c, &s, "pid", Some(loop_file))?;
+    let passive = metrics(&passive_run.log.column(1))?;
     let seed_loop = metrics(&seed_loop_response(&s, &pid)?)?;
-    let in_loop = metrics(&run_law(c, &s, "pid", Some(loop_file))?.log.column(1))?;
+    let in_loop = metrics(&in_loop_run.log.column(1))?;
+    // The constraints of the runs on the plant: the force within the command message's range
+    // (seed 004 gives no actuator and no travel limit), the dynamic tire load below the static.
+    let force_limit_n = force_cmd_limit();
+    let checks: Vec<(&str, f64, f64)> =
+        [("passive", &passive_run), ("pid in the loop", &in_loop_run)]
+            .into_iter()
+            .map(|(l, r)| {
+                (
+                    l,
+                    max_corner(r, |k| k.force_peak_n) / force_limit_n,
+                    max_corner(r, |k| k.tire_load_ratio),
+                )
+            })
+            .collect();
+    let constraints_ok = checks.iter().all(|(_, f, t)| *f <= 1.0 + 1e-9 && *t < 1.0);
     let req = pubd.requirements;
     let figs = |m: &plant::metrics::StepMetrics| {
         vec![
@@ -184,6 +202,14 @@ pub fn seed004(c: &Configs) -> Result<SeedTable, Error> {
         if f.1.is_finite() { format!("{:.3} s", f.1) } else { "never (within the run)".into() },
         f.2
     ));
+    notes.push(format!(
+        "Constraints on the plant (seed 004 gives no actuator or travel limit: the force is held to the command message's ±{force_limit_n:.0} N, the tire load below the static load): {}. The seed's loop is an analysis of its transfer function and has no actuator to bound.",
+        checks
+            .iter()
+            .map(|(l, f, t)| format!("{l} force {f:.3} of the limit, dynamic/static tire load {t:.3}"))
+            .collect::<Vec<_>>()
+            .join("; ")
+    ));
     Ok(SeedTable {
         title: "Seed 004: step response, passive vs root-locus PID, quarter car".into(),
         source: pubd.source,
@@ -194,7 +220,7 @@ pub fn seed004(c: &Configs) -> Result<SeedTable, Error> {
         ],
         rows,
         ranking_reproduced: reproduced,
-        constraints_satisfied: true,
+        constraints_satisfied: constraints_ok,
         notes,
     })
 }
