@@ -453,10 +453,13 @@ impl Controller for AbsPid {
         // Surface identification: the deceleration of the reference speed, estimated per
         // frame (see `ReferenceSpeed`), which also bridges the speed between frames.
         let scheduled_base = c.slip_schedule.as_ref().map(|sc| {
-            let (est, rate) =
-                state
-                    .reference
-                    .update(if raw.is_nan() { 0.0 } else { raw }, dt, sc.decel_filter_s);
+            // A NaN speed is no frame: the estimate and its rate are held, not updated with a
+            // made-up value (which would read as a sudden stop).
+            let (est, rate) = if raw.is_nan() {
+                (raw, state.reference.rate)
+            } else {
+                state.reference.update(raw, dt, sc.decel_filter_s)
+            };
             if !raw.is_nan() {
                 ux = est;
             }
@@ -866,7 +869,12 @@ impl Controller for RuleAbs {
                 }
                 AbsPhase::Hold | AbsPhase::HoldAfterRelease => p_prev,
                 AbsPhase::Release => {
-                    if state.phase[w] != AbsPhase::Release {
+                    // p_r is the pressure at which the wheel first went unstable: a staged
+                    // release (Release ⇄ HoldAfterRelease) keeps it.
+                    if !matches!(
+                        state.phase[w],
+                        AbsPhase::Release | AbsPhase::HoldAfterRelease
+                    ) {
                         state.release_from[w] = p_prev;
                     }
                     p_prev - c.release_rate_kpa_per_s * h

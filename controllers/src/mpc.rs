@@ -180,14 +180,17 @@ pub struct MpcSolverConfig {
     /// iterations when the problem is already well scaled by the signal scales above.
     #[serde(default = "yes")]
     pub equilibrate: bool,
-    /// Constraint screening: give `clarabel` only the rows the unconstrained optimum violates,
-    /// re-check every row on the result and add the violated ones until none is (the same
-    /// optimum as the full QP; see the module documentation). Off: every row, every solve.
+    /// Constraint screening: give `clarabel` only the rows that can be active (the rows the
+    /// unconstrained optimum violates; with `polish`, the set the polish certifies from the
+    /// previous tick's active rows), re-check every row on the result and add the violated
+    /// ones until none is (the same optimum as the full QP; see the module documentation).
+    /// Off: every row, every solve.
     #[serde(default)]
     pub screening: bool,
-    /// Active-set polish: from the rows the interior-point solution holds active, solve the
-    /// QP's optimality conditions exactly and keep that solution when it is verified optimal
-    /// (every row satisfied, every multiplier ≥ 0); otherwise keep the solver's.
+    /// Active-set polish: from a guess of the active rows (the interior-point solution's, or
+    /// with `screening` first the previous tick's), solve the QP's optimality conditions
+    /// exactly and keep that solution when it is verified optimal (every row satisfied, every
+    /// multiplier ≥ 0); otherwise keep the solver's.
     #[serde(default)]
     pub polish: bool,
 }
@@ -284,7 +287,8 @@ pub struct MpcConfig {
     pub solver: MpcSolverConfig,
 }
 
-/// How [`Mpc`] forms the state increment `Δxm(k)` of Wang's augmented state.
+/// How [`Mpc`] forms the state increment `Δxm(k)` of Wang's augmented state (`Model` is an
+/// addition, not in seed 002 or Wang's text).
 ///
 /// The prediction `Δxm(k+1) = Am·Δxm(k) + Bm·Δu(k)` is exact when the plant followed the model
 /// from `k−1` to `k`. A disturbance that moves the state between two ticks (a road step
@@ -1224,23 +1228,26 @@ impl Mpc {
         })
     }
 
-    /// Solves the full QP (every row) with `q` and `b` already in `state`; on success writes
-    /// the moves into `state.du_seq`.
     /// After a solve whose active rows are in `state.act`: the polish (when configured)
-    /// replaces the move sequence by the certified optimum, and the active rows (of the `m`
-    /// constraint rows) are kept as the next tick's first screening set.
+    /// replaces the move sequence by the certified optimum. The next tick's first screening
+    /// set (of the `m` constraint rows) is the certified active set, or clarabel's active rows
+    /// when the polish does not certify (its working set is then only a failed guess).
     fn polish_and_remember(&self, state: &mut MpcState, tally: &mut QpTally, m: usize) {
+        state.warm.clear();
+        state.warm.extend(state.act.iter().filter(|&&r| r < m));
         if self.config.solver.polish
             && let Some(eps) = self.polish(state)
         {
             state.du_seq.copy_from(&state.du_try);
             tally.slack = eps;
             tally.polished = true;
+            state.warm.clear();
+            state.warm.extend(state.act.iter().filter(|&&r| r < m));
         }
-        state.warm.clear();
-        state.warm.extend(state.act.iter().filter(|&&r| r < m));
     }
 
+    /// Solves the full QP (every row) with `q` and `b` already in `state`; on success writes
+    /// the moves into `state.du_seq`.
     fn solve_full(&self, state: &mut MpcState, tally: &mut QpTally) -> bool {
         let nv = self.phi_y.ncols();
         let Some(solver) = state.solver.as_mut() else {
@@ -1581,8 +1588,10 @@ impl Mpc {
     }
 
     /// Sets the previous plant state and the previous input (physical units), as if the
-    /// controller had been running: the next tick's `Δxm` is taken against `xm_prev` and its
-    /// moves against `u_prev`. Returns `false` (and changes nothing) on a length mismatch.
+    /// controller had been running: the next tick's `Δxm` is taken against `xm_prev` (with
+    /// [`StateIncrement::Measured`]; [`StateIncrement::Model`] forms it from the current state
+    /// and `u_prev`) and its moves against `u_prev`. Returns `false` (and changes nothing) on
+    /// a length mismatch.
     pub fn initialize(&self, state: &mut MpcState, xm_prev: &[f64], u_prev: &[f64]) -> bool {
         if xm_prev.len() != self.nx || u_prev.len() != self.nu {
             return false;

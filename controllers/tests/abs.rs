@@ -674,3 +674,33 @@ fn the_rule_based_cycle_filters_wheel_speed_noise() {
     );
     assert!(rel < 0.2 * rel_raw, "filtered: releasing {rel} of the time");
 }
+
+/// A NaN reference speed is no frame: the surface estimate (the reference's deceleration)
+/// is held through it, not read as a sudden stop.
+#[test]
+fn a_nan_reference_speed_does_not_move_the_deceleration_estimate() {
+    let abs = AbsPid::new(common::abs_pid_config(), None).unwrap();
+    let mut s = abs.new_state();
+    let (decel, dt) = (8.0, 0.002);
+    let mut ux = 20.0;
+    let mut before = 0.0;
+    for k in 0..400 {
+        // Frames every 10 ms, held in between (as VEHICLE_REF arrives).
+        if k % 5 == 0 {
+            ux = 20.0 - decel * f64::from(k) * dt;
+        }
+        let r = if k == 300 { f64::NAN } else { ux };
+        let o = abs.step(&mut s, &abs_input([0.1; 4], r, 8000.0), dt);
+        if k == 299 {
+            before = o.decel_mps2;
+        }
+        if k >= 300 {
+            assert!(
+                (o.decel_mps2 - before).abs() < 0.5 * decel,
+                "tick {k}: {} m/s² after {before}",
+                o.decel_mps2
+            );
+        }
+    }
+    assert!((before - decel).abs() < 1.0, "steady estimate {before}");
+}

@@ -360,16 +360,18 @@ impl Valves {
         LevellingState::default()
     }
 
-    /// Valve commands; closed (and the filter restarted) without valid ride heights, and
-    /// while the driver brakes: the pitch of a stop is a transient load transfer, not a load
-    /// change, and levelling it away leaves the car off its height when the pitch releases
-    /// (air-suspension ECUs suspend levelling while braking for the same reason).
+    /// Valve commands; closed (and the filter restarted) without valid ride heights, without
+    /// a valid VEHICLE_REF (it cannot tell whether the driver brakes), and while the driver
+    /// brakes: the pitch of a stop is a transient load transfer, not a load change, and
+    /// levelling it away leaves the car off its height when the pitch releases (air-suspension
+    /// ECUs suspend levelling while braking for the same reason). Levelling resumes, its filter
+    /// restarted, once the pedal is released.
     pub fn step(&self, state: &mut LevellingState, input: &ControlInput, dt: f64) -> [f64; 4] {
         match self {
             Self::Closed => [0.0; 4],
             Self::Levelling(l) => {
-                let braking = input.vehicle.valid && input.vehicle.value.driver_brake_demand > 0.0;
-                if !input.ride.valid || braking {
+                let braking = input.vehicle.value.driver_brake_demand > 0.0;
+                if !input.ride.valid || !input.vehicle.valid || braking {
                     l.reset(state);
                     return [0.0; 4];
                 }

@@ -1,7 +1,8 @@
 //! Air-spring levelling through the daemon's own engine (the in-process closed loop that is
 //! lockstep-identical to vecu over vcan) on the demo's run: bump, rough road, braking to a
 //! stop. The levelling law of `configs/controllers/air_levelling.toml` must hold the ride
-//! height while driving (not chase the road or ring) and restore it after the stop's pitch.
+//! height while driving (not chase the road or ring), reach a raised target, and keep the
+//! valves closed while the driver brakes, so the stop's pitch is not levelled away.
 
 use std::path::Path;
 
@@ -99,7 +100,7 @@ fn levelling_holds_the_ride_height_on_the_rough_road() {
         if from >= 4.0 {
             // An idle corner may sit up to the 8 mm activation band off before it acts.
             assert!(
-                r.iter().all(|x| (x - 0.015).abs() < 0.010),
+                r.iter().all(|x| (x - 0.015).abs() < 0.008),
                 "{from} s: {:?} mm",
                 mm(r)
             );
@@ -114,24 +115,34 @@ fn levelling_holds_the_ride_height_on_the_rough_road() {
         mm(held)
     );
     // Braking: levelling holds, so the valves stay closed from the pedal on (levelling the
-    // stop's pitch away would leave the car off its height when the pitch releases), and the
-    // car is back within ±5 mm of its height at rest.
+    // stop's pitch away would leave the car off its height when the pitch releases): at rest
+    // after the stop, brake still held, the design-height car is within ±5 mm and the raised
+    // one within the activation band of its target.
     let end = scenario.file.duration_s;
-    let (c, l) = (
+    let (c, l, r) = (
         mean_deflection(&closed.truth_csv, end - 1.0, end),
         mean_deflection(&level.truth_csv, end - 1.0, end),
+        mean_deflection(&raised.truth_csv, end - 1.0, end),
     );
     println!(
-        "after the stop: closed {:?}, levelling {:?} (mm)",
+        "after the stop: closed {:?}, levelling {:?}, raised 15 mm {:?} (mm)",
         mm(c),
-        mm(l)
+        mm(l),
+        mm(r)
     );
     assert!(l.iter().all(|x| x.abs() < 0.005), "{:?} mm", mm(l));
-    let valve_after = level
-        .records
-        .iter()
-        .filter(|r| r.planned_ns as f64 * 1e-9 > braking_s + 0.05)
-        .map(|r| r.valve.iter().fold(0.0_f64, |m, v| m.max(v.abs())))
-        .fold(0.0_f64, f64::max);
-    assert_eq!(valve_after, 0.0, "valves open while braking");
+    assert!(
+        r.iter().all(|x| (x - 0.015).abs() < 0.008),
+        "{:?} mm",
+        mm(r)
+    );
+    for run in [&level, &raised] {
+        let valve_braking = run
+            .records
+            .iter()
+            .filter(|x| x.planned_ns as f64 * 1e-9 > braking_s + 0.05)
+            .map(|x| x.valve.iter().fold(0.0_f64, |m, v| m.max(v.abs())))
+            .fold(0.0_f64, f64::max);
+        assert_eq!(valve_braking, 0.0, "valves open while braking");
+    }
 }

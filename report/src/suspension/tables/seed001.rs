@@ -178,7 +178,7 @@ pub fn seed001(c: &Configs) -> Result<SeedTable, Error> {
         if cr.label_speed || !off_road.is_empty() {
             let crest = match (crest_accel_mps2(&s), gravity(&s.vehicle)) {
                 (Some(a), Some(g)) => format!(
-                    "the bump's crest acceleration A·(2πV/L)² is {a:.1} m/s² ({:.2} g) at {speed:.0} m/s; ",
+                    "the bump's crest acceleration (H/2)·(2πV/L)² (H its height) is {a:.1} m/s² ({:.2} g) at {speed:.0} m/s; ",
                     a / g
                 ),
                 _ => String::new(),
@@ -187,7 +187,7 @@ pub fn seed001(c: &Configs) -> Result<SeedTable, Error> {
                 format!("{car} car: {crest}every wheel stays on the road in every run.")
             } else {
                 format!(
-                    "{car} car: {crest}wheels leave the road (longest time off it per run): {}. {}",
+                    "{car} car: {crest}wheels leave the road (per run, the worst wheel's total time off it): {}. {}",
                     off_road.join(", "),
                     why.join(" ")
                 )

@@ -177,7 +177,7 @@ pub fn seed004(c: &Configs) -> Result<SeedTable, Error> {
         )
     };
     let (p, a, f) = (key(&passive), key(&seed_loop), key(&in_loop));
-    let beats = |x: (f64, f64, f64)| x.0 < p.0 && x.1 < p.1 && x.2 <= p.2;
+    let beats = |x: (f64, f64, f64)| x.0 < p.0 && x.1 < p.1 && x.2 < p.2;
     let reproduced = beats(a);
     let mut notes = vec![
         "Body displacement step response to the road step of configs/roads/seed004_step.toml; times from the step.".to_string(),
@@ -196,7 +196,7 @@ pub fn seed004(c: &Configs) -> Result<SeedTable, Error> {
         ));
     }
     notes.push(format!(
-        "An actuator cannot stand in for the road on a car: the bus commands a force between body and wheel. The same gains in the loop through that actuator (configs/controllers/pid_seed004_loop.toml: the output as a suspension displacement realised through the spring, limited by the command message's ±8 kN) {} the passive car: overshoot {:.1} %, settling {}, rise {:.3} s. Seed 004's gains are tuned for its own loop, not for a force actuator.",
+        "An actuator cannot stand in for the road on a car: the bus commands a force between body and wheel. The same gains in the loop through that actuator (configs/controllers/pid_seed004_loop.toml: the output as a suspension displacement realised through the spring, limited by the command message's ±{force_limit_n:.0} N) {} the passive car: overshoot {:.1} %, settling {}, rise {:.3} s. Seed 004's gains are tuned for its own loop, not for a force actuator.",
         if beats(f) { "beat" } else { "do not beat" },
         f.0,
         if f.1.is_finite() { format!("{:.3} s", f.1) } else { "never (within the run)".into() },
