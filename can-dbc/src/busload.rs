@@ -15,6 +15,36 @@ pub const fn frame_bits(dlc: u8) -> u32 {
     55 + 10 * dlc as u32
 }
 
+/// The shortest cycle time in the DBC: the messages with it are sent once per control tick.
+#[must_use]
+pub fn dbc_tick_ms() -> u32 {
+    crate::messages::ALL
+        .iter()
+        .map(|m| m.cycle_time_ms)
+        .min()
+        .unwrap_or(2)
+}
+
+/// True for the messages that go on the bus every control tick (the DBC's fastest ones).
+#[must_use]
+pub fn per_tick(def: &MessageDef) -> bool {
+    def.cycle_time_ms == dbc_tick_ms()
+}
+
+/// Ticks between two frames of `def` at loop rate `rate_hz` (at least 1): every tick for the
+/// DBC's fastest messages, else the whole number of loop periods within the DBC cycle time
+/// (never slower than it: receivers time out on it).
+#[must_use]
+pub fn ticks_per_cycle(def: &MessageDef, rate_hz: f64) -> u32 {
+    if per_tick(def) || !(rate_hz.is_finite() && rate_hz > 0.0) {
+        return 1;
+    }
+    let period_ms = 1000.0 / rate_hz;
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let n = (f64::from(def.cycle_time_ms) / period_ms + 1e-9).floor() as u32;
+    n.max(1)
+}
+
 /// One message's share of the bus.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MessageLoad {

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use chassis_can::MessageDef;
 use chassis_can::busload::{self, BusLoad};
+use chassis_can::busload::{per_tick, ticks_per_cycle};
 use chassis_can::e2e::E2eConfig;
 use chassis_can::messages;
 use controllers::pid::{PidConfig, PidConfigError};
@@ -872,37 +873,8 @@ impl Config {
     /// How many ticks between two frames of an output message.
     #[must_use]
     pub fn tx_every(&self, def: &MessageDef) -> u32 {
-        ticks_per_cycle(def, self.timing.rate_hz)
+        ticks_per_cycle(def, f64::from(self.timing.rate_hz))
     }
-}
-
-/// The shortest cycle time in the DBC: the messages with it are sent once per control tick.
-#[must_use]
-pub fn dbc_tick_ms() -> u32 {
-    messages::ALL
-        .iter()
-        .map(|m| m.cycle_time_ms)
-        .min()
-        .unwrap_or(2)
-}
-
-/// True for the messages that go on the bus every control tick (the DBC's fastest ones).
-#[must_use]
-pub fn per_tick(def: &MessageDef) -> bool {
-    def.cycle_time_ms == dbc_tick_ms()
-}
-
-/// Ticks between two frames of `def` at loop rate `rate_hz` (at least 1).
-#[must_use]
-pub fn ticks_per_cycle(def: &MessageDef, rate_hz: u32) -> u32 {
-    if per_tick(def) {
-        return 1;
-    }
-    let period_ms = 1000.0 / f64::from(rate_hz);
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    // Never slower than the DBC cycle time (receivers time out on it).
-    let n = (f64::from(def.cycle_time_ms) / period_ms + 1e-9).floor() as u32;
-    n.max(1)
 }
 
 /// Every plant message of the DBC (the default `can.inputs`).
@@ -934,7 +906,7 @@ pub fn bus_load_with(rate_hz: u32, bitrate: u32, inputs: InputSet) -> BusLoad {
         if per_tick(def) {
             Some(period_ms)
         } else if def.sender == "CHASSISD" {
-            Some(f64::from(ticks_per_cycle(def, rate_hz)) * period_ms)
+            Some(f64::from(ticks_per_cycle(def, f64::from(rate_hz))) * period_ms)
         } else {
             None
         }

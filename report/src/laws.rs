@@ -67,21 +67,13 @@ struct BusHold {
 }
 
 impl BusHold {
-    /// Ticks between two ABS_CMD frames at loop period `dt` (at least 1; every tick for the
-    /// DBC's fastest messages), the rule the daemon schedules its outputs with.
+    /// Ticks between two ABS_CMD frames at loop period `dt`, by the DBC's schedule rule that
+    /// the daemon sends its outputs with.
     fn ticks_per_frame(dt: f64) -> u64 {
-        let def = &chassis_can::messages::ABS_CMD;
-        let fastest = chassis_can::messages::ALL
-            .iter()
-            .map(|m| m.cycle_time_ms)
-            .min()
-            .unwrap_or(def.cycle_time_ms);
-        if def.cycle_time_ms == fastest || !dt.is_finite() || dt <= 0.0 {
-            return 1;
-        }
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        let n = (f64::from(def.cycle_time_ms) / (dt * 1000.0) + 1e-9).floor() as u64;
-        n.max(1)
+        u64::from(chassis_can::busload::ticks_per_cycle(
+            &chassis_can::messages::ABS_CMD,
+            1.0 / dt,
+        ))
     }
 
     /// The commands in force this tick: `fresh` on a frame tick, else the held ones.

@@ -868,8 +868,8 @@ fn wheel_radius_m(s: &Scenario) -> Option<f64> {
     }
 }
 
-/// A file-name-safe form of a label.
-fn slug(s: &str) -> String {
+/// A file-name-safe form of a label: lower-case ASCII letters, digits and single `_`s.
+pub(crate) fn slug(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for ch in s.chars() {
         if ch.is_ascii_alphanumeric() {

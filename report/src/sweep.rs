@@ -240,22 +240,10 @@ pub struct Grid {
     sources: Vec<PointSource>,
 }
 
-/// A file-name-safe key part: lower-case ASCII letters, digits and `_`.
+/// A file-name-safe key part ([`crate::plots::slug`]; `x` when nothing is left).
 fn key_part(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for ch in s.chars() {
-        if ch.is_ascii_alphanumeric() {
-            out.push(ch.to_ascii_lowercase());
-        } else if !out.ends_with('_') {
-            out.push('_');
-        }
-    }
-    let out = out.trim_matches('_');
-    if out.is_empty() {
-        "x".to_string()
-    } else {
-        out.to_string()
-    }
+    let out = crate::plots::slug(s);
+    if out.is_empty() { "x".to_string() } else { out }
 }
 
 /// `v20`, `v12p5`, `v21p6`: a speed as a key part (shortest exact decimal form).
