@@ -132,8 +132,6 @@ fn mpc_full_car(c: &mut Criterion) {
     let (model, travel) =
         full_car_model(&common::seed001_full(), common::LOOP_PERIOD_S, &[]).unwrap();
     let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
-    let mpc = Mpc::new(cfg, &model, Some(&travel)).unwrap();
-    let mut s = mpc.new_state();
     // Front-left wheel 0.13 m below the body and closing fast, the body heaving up: the travel
     // and force constraints are active, so the QP is solved.
     let mut hard = [0.0; 14];
@@ -142,14 +140,33 @@ fn mpc_full_car(c: &mut Criterion) {
     hard[plant::models::full::VZU[0]] = -0.8;
     let next = &model.a * nalgebra::DVector::from_row_slice(&hard);
     let inp = MpcInput::from_slices(next.as_slice(), &[0.0; 3]).unwrap();
+    // Baseline: the same tick with screening alone (clarabel on the screened rows, no polish).
+    let mut alone = cfg.clone();
+    alone.solver.polish = false;
+    let clarabel = Mpc::new(alone, &model, Some(&travel)).unwrap();
+    let mut sc = clarabel.new_state();
+    clarabel.initialize(&mut sc, &hard, &[0.0; 4]);
+    let out = clarabel.step(&mut sc, &inp, common::LOOP_PERIOD_S);
+    assert!(out.path == MpcPath::Solver && out.solves >= 1);
+    c.bench_function(
+        "baseline: mpc full car, screening alone (clarabel, warm)",
+        |b| {
+            b.iter(|| {
+                clarabel.initialize(&mut sc, &hard, &[0.0; 4]);
+                black_box(clarabel.step(&mut sc, black_box(&inp), common::LOOP_PERIOD_S))
+            });
+        },
+    );
+    let mpc = Mpc::new(cfg, &model, Some(&travel)).unwrap();
+    let mut s = mpc.new_state();
     mpc.initialize(&mut s, &hard, &[0.0; 4]);
     assert_eq!(
         mpc.step(&mut s, &inp, common::LOOP_PERIOD_S).path,
         MpcPath::Solver
     );
     // With screening and polish (mpc_full_car.toml). Cold: `reset` forgets the previous
-    // tick's active set, so the screening guess starts from nothing (one clarabel solve of 6
-    // of the 120 rows on this tick).
+    // tick's active set, so the polish starts from no rows (on this tick it certifies the
+    // optimum without clarabel).
     c.bench_function("mpc_full_car_step_constraints_active", |b| {
         b.iter(|| {
             mpc.reset(&mut s);
@@ -157,8 +174,8 @@ fn mpc_full_car(c: &mut Criterion) {
             black_box(mpc.step(&mut s, black_box(&inp), common::LOOP_PERIOD_S))
         });
     });
-    // Warm: the previous tick's active set (here the same tick's) starts the guess, as in a
-    // running loop (one solve of the same rows; a shorter polish).
+    // Warm: the previous tick's active set (here the same tick's) starts the polish, as in a
+    // running loop.
     c.bench_function("mpc_full_car_step_constraints_active_warm", |b| {
         b.iter(|| {
             mpc.initialize(&mut s, &hard, &[0.0; 4]);

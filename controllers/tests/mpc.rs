@@ -930,11 +930,30 @@ fn assert_full_car_plan_feasible(
 
 #[test]
 fn full_car_screened_step_equals_the_full_qp_and_holds_every_constraint() {
+    let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
+    assert!(cfg.solver.screening && cfg.solver.polish);
+    // With the polish: exact (the polish certifies the full QP's optimum).
+    let largest = screened_steps_against_the_full_qp(&cfg, 1e-6);
+    println!("screening and polish: largest relative error of the first move {largest:.1e}");
+    // Screening alone: clarabel on a subset of the rows, accurate to its tolerance (tightened
+    // here: at the file's 1e-7 the first move is off by up to 1.3e-3 relative).
+    let mut alone = cfg.clone();
+    alone.solver.polish = false;
+    alone.solver.tolerance = 1e-10;
+    alone.solver.max_iter = 100;
+    let largest = screened_steps_against_the_full_qp(&alone, 1e-5);
+    println!("screening alone: largest relative error of the first move {largest:.1e}");
+}
+
+/// The benchmark's tick and random states near the bounds, each solved by the MPC `cfg`
+/// (screening on) cold and again warm, against the full QP solved independently: the first
+/// moves within `tol` (relative), every constraint of the plan held. Returns the largest
+/// relative error.
+fn screened_steps_against_the_full_qp(cfg: &MpcConfig, tol: f64) -> f64 {
     let (model, travel) =
         controllers::mpc::full_car_model(&common::seed001_full(), common::LOOP_PERIOD_S, &[])
             .unwrap();
-    let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
-    assert!(cfg.solver.screening && cfg.solver.polish);
+    let polish = cfg.solver.polish;
     let mpc = Mpc::new(cfg.clone(), &model, Some(&travel)).unwrap();
     let rows = mpc.constraint_rows();
     assert_eq!(rows, 2 * 4 * cfg.nc + 2 * 4 * cfg.np);
@@ -968,7 +987,7 @@ fn full_car_screened_step_equals_the_full_qp_and_holds_every_constraint() {
         // A state the plant reaches from xm_prev under u_prev (the predictions' premise).
         let xm_prev = DVector::from_column_slice(xp);
         let xm = &model.a * &xm_prev + &model.b * DVector::from_column_slice(up);
-        let (reference, ref_slack) = full_car_reference(&model, &travel, &cfg, &xm, up);
+        let (reference, ref_slack) = full_car_reference(&model, &travel, cfg, &xm, up);
         let du_ref: Vec<f64> = (0..4).map(|m| reference[m] * cfg.input_scale[m]).collect();
         let scale = du_ref.iter().fold(1.0_f64, |a, v| a.max(v.abs()));
 
@@ -990,15 +1009,25 @@ fn full_car_screened_step_equals_the_full_qp_and_holds_every_constraint() {
             );
             for m in 0..4 {
                 assert!(
-                    (out.du[m] - du_ref[m]).abs() <= 1e-6 * scale,
+                    (out.du[m] - du_ref[m]).abs() <= tol * scale,
                     "{pass} {xp:?}: Δu {:?} vs the full QP's {du_ref:?} ({out:?})",
                     out.du
                 );
             }
             if out.path == MpcPath::Solver {
-                assert!(out.polished, "{out:?}");
-                assert!(out.qp_rows < rows && out.solves >= 1, "{out:?}");
-                assert!((out.slack - ref_slack).abs() <= 1e-6 * (1.0 + ref_slack));
+                assert_eq!(out.polished, polish, "{out:?}");
+                if !polish {
+                    // Clarabel on a screened subset of the rows.
+                    assert!(out.qp_rows < rows && out.solves >= 1, "{out:?}");
+                } else if pass == "warm" {
+                    // The polish from the active rows the cold pass left certifies the
+                    // optimum without a solve.
+                    assert_eq!(out.solves, 0, "{out:?}");
+                } else {
+                    // Cold: the polish from no rows, or clarabel on a screened subset.
+                    assert!(out.solves == 0 || out.qp_rows < rows, "{out:?}");
+                }
+                assert!((out.slack - ref_slack).abs() <= tol.max(1e-6) * (1.0 + ref_slack));
             } else {
                 assert_eq!(out.path, MpcPath::UnconstrainedFeasible);
             }
@@ -1042,7 +1071,6 @@ fn full_car_screened_step_equals_the_full_qp_and_holds_every_constraint() {
             discriminating += 1;
         }
     }
-    println!("largest relative error of the first move: {worst:.1e}");
     // Most of the states need the QP, and on them a merely clipped move would fail the check.
     assert!(
         screened >= 6,
@@ -1050,6 +1078,7 @@ fn full_car_screened_step_equals_the_full_qp_and_holds_every_constraint() {
         cases.len()
     );
     assert!(discriminating >= screened, "{discriminating} of {screened}");
+    worst
 }
 
 /// Seed 001's full car (its linearisation, sampled at the MPC period `dt`) under the MPC `cfg`
@@ -1127,7 +1156,7 @@ fn full_car_bump_against_the_full_qp(
     let mut x = DVector::zeros(14);
     let mut x_prev = x.clone();
     let mut u = [0.0; 4];
-    let (mut solved, mut one_solve, mut polished) = (0, 0, 0);
+    let (mut solved, mut one_solve, mut polished, mut no_solve) = (0, 0, 0, 0);
     let (mut worst, mut worst_ipm) = (0.0_f64, 0.0_f64);
     for k in 0..ticks {
         let t = k as f64 * dt;
@@ -1150,7 +1179,10 @@ fn full_car_bump_against_the_full_qp(
             .max((0..4).fold(0.0_f64, |a, m| a.max((out.du[m] - ipm.du[m]).abs())) / 5000.0);
         if out.path == MpcPath::Solver {
             solved += 1;
-            one_solve += usize::from(out.solves == 1);
+            // With the polish most running ticks need no clarabel solve (its start from the
+            // previous tick's active rows certifies the optimum); the rest one, seldom more.
+            one_solve += usize::from(out.solves <= 1);
+            no_solve += usize::from(out.solves == 0);
             polished += usize::from(out.polished);
         }
         u.copy_from_slice(&out.u);
@@ -1169,7 +1201,8 @@ fn full_car_bump_against_the_full_qp(
         x = &ad * &x + &bd * &w;
     }
     println!(
-        "{solved} of {ticks} ticks solved a QP, {one_solve} with one clarabel solve, \
+        "{solved} of {ticks} ticks solved a QP, {one_solve} with at most one clarabel solve \
+         ({no_solve} with none), \
          {polished} polished; first move against the polished full QP: largest relative \
          difference {worst:.1e}; against clarabel alone: {:.1} N",
         worst_ipm * 5000.0

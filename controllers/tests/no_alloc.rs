@@ -243,8 +243,6 @@ fn full_car_mpc_ticks_allocate_only_inside_clarabel() {
             .unwrap();
     let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
     assert!(cfg.solver.screening && cfg.solver.polish);
-    let mpc = Mpc::new(cfg, &model, Some(&travel)).unwrap();
-    let mut s = mpc.new_state();
     // The benchmark's tick: front-left wheel 0.13 m below the body and closing fast.
     let mut prev = [0.0; 14];
     prev[plant::models::full::ZU[0]] = -0.13;
@@ -252,27 +250,41 @@ fn full_car_mpc_ticks_allocate_only_inside_clarabel() {
     prev[plant::models::full::VZU[0]] = -0.8;
     let next = &model.a * nalgebra::DVector::from_row_slice(&prev);
     let inp = MpcInput::from_slices(next.as_slice(), &[0.0; 3]).unwrap();
-    mpc.initialize(&mut s, &prev, &[0.0; 4]);
-    let out = mpc.step(&mut s, &inp, common::LOOP_PERIOD_S);
-    assert_eq!(out.path, MpcPath::Solver);
-    let mut per_tick = Vec::new();
-    for _ in 0..50 {
+    // The file's settings: the polish certifies the optimum without clarabel, so the tick
+    // allocates nothing. Screening alone: clarabel solves, and allocates inside.
+    let mut alone = cfg.clone();
+    alone.solver.polish = false;
+    for (what, cfg) in [("screening and polish", cfg), ("screening alone", alone)] {
+        let polish = cfg.solver.polish;
+        let mpc = Mpc::new(cfg, &model, Some(&travel)).unwrap();
+        let mut s = mpc.new_state();
         mpc.initialize(&mut s, &prev, &[0.0; 4]);
-        let (out, n) = allocations(|| mpc.step(&mut s, &inp, common::LOOP_PERIOD_S));
+        let out = mpc.step(&mut s, &inp, common::LOOP_PERIOD_S);
         assert_eq!(out.path, MpcPath::Solver);
-        assert!(out.solves >= 1);
-        per_tick.push((n, out.solves));
+        let mut per_tick = Vec::new();
+        for _ in 0..50 {
+            mpc.initialize(&mut s, &prev, &[0.0; 4]);
+            let (out, n) = allocations(|| mpc.step(&mut s, &inp, common::LOOP_PERIOD_S));
+            assert_eq!(out.path, MpcPath::Solver);
+            assert_eq!(out.polished, polish);
+            assert_eq!(out.solves == 0, polish, "{out:?}");
+            per_tick.push((n, out.solves));
+        }
+        println!(
+            "full car, {what}: (allocations, clarabel solves) per tick {:?}",
+            &per_tick[..3]
+        );
+        // Measured: one allocation (clarabel's timer map) per solve; a little slack for
+        // other clarabel versions, and nothing that grows with the ticks. None without a
+        // solve.
+        for &(n, solves) in &per_tick {
+            if solves == 0 {
+                assert_eq!(n, 0, "{per_tick:?}");
+            }
+            assert!(n <= 2 * solves as usize + 2, "{per_tick:?}");
+        }
+        assert_eq!(per_tick[0], *per_tick.last().unwrap());
     }
-    println!(
-        "full car: (allocations, clarabel solves) per tick {:?}",
-        &per_tick[..3]
-    );
-    // Measured: one allocation (clarabel's timer map) per solve; a little slack for other
-    // clarabel versions, and nothing that grows with the ticks.
-    for &(n, solves) in &per_tick {
-        assert!(n <= 2 * solves as usize + 2, "{per_tick:?}");
-    }
-    assert_eq!(per_tick[0], *per_tick.last().unwrap());
 }
 
 #[test]
