@@ -67,7 +67,11 @@
 //! time between them — a per-tick difference of a held signal is zero on the held ticks and
 //! the whole change divided by one tick on the new one, a pulse train that `κd` turns into
 //! force chatter. A value equal to the previous one counts as held, for at most a configured
-//! time. Its reaction
+//! time; after it the rate falls to zero. A change is always divided by the time since the
+//! load last changed, so a load whose sensor stalled and then resumes gives the mean rate over
+//! the stall, never the whole change over the few ticks since the hold timed out (a load that
+//! really stayed constant and starts moving again gets a small rate for its first new sample,
+//! the exact one from the next). Its reaction
 //! on the body is not cancelled (the actuator cannot push the wheel without pushing the body):
 //! the body law treats it as a disturbance, so `ṡ = −c2·s − η·sat(s/φ)` holds exactly only
 //! without it. The output reports it separately.
@@ -142,8 +146,9 @@ pub struct TireLoadFeedback {
     pub rate_filter_s: f64,
     /// Longest time a repeated load counts as a held sample, s (≥ 0). After it the repeated
     /// value counts as new (no change: the rate falls to zero), so a load that really stays
-    /// constant, or a sensor that stops, does not keep the last rate. 0: every tick is a new
-    /// sample (a load fresh on every tick).
+    /// constant, or a sensor that stops, does not keep the last rate; the next change is
+    /// still divided by the time since the load last changed. 0: every tick is a new sample
+    /// (a load fresh on every tick, a repeated value a load that did not change).
     #[serde(default)]
     pub sample_hold_max_s: f64,
 }
@@ -497,8 +502,11 @@ pub struct BsmcState<const D: usize, const C: usize> {
     planned: bool,
     prev_tire_load_n: [f64; C],
     tire_load_rate: [f64; C],
-    /// Time since the dynamic tire load last took a new value, s.
+    /// Time since the rate filter last took a sample (a new value, or a held one timed out), s.
     tire_sample_age_s: f64,
+    /// Time since the dynamic tire load last changed, s (with `sample_hold_max_s` 0, since
+    /// the last tick: every tick is a sample).
+    tire_change_age_s: f64,
     tire_initialized: bool,
 }
 
@@ -511,6 +519,7 @@ impl<const D: usize, const C: usize> Default for BsmcState<D, C> {
             prev_tire_load_n: [0.0; C],
             tire_load_rate: [0.0; C],
             tire_sample_age_s: 0.0,
+            tire_change_age_s: 0.0,
             tire_initialized: false,
         }
     }
@@ -686,16 +695,19 @@ impl<const D: usize, const C: usize> Bsmc<D, C> {
             state.prev_tire_load_n = *load;
             state.tire_load_rate = [0.0; C];
             state.tire_sample_age_s = 0.0;
+            state.tire_change_age_s = 0.0;
             state.tire_initialized = true;
         } else if dt_ok(dt) {
             state.tire_sample_age_s += dt;
+            state.tire_change_age_s += dt;
             // A load equal to the previous one is a held sample (the estimate is refreshed
             // with the wheel-acceleration frame, slower than the loop): the rate is formed
             // only between new samples, over the time between them, so a held sample gives
             // no zero-rate ticks and the new one no spike of the whole change over one tick.
-            // Held for longer than `sample_hold_max_s`, the value counts as new.
-            let held = *load == state.prev_tire_load_n
-                && state.tire_sample_age_s < f.sample_hold_max_s - 1e-12;
+            // Held for longer than `sample_hold_max_s`, the value counts as new (a zero
+            // change, which the filter takes after the time since its last sample).
+            let repeated = *load == state.prev_tire_load_n;
+            let held = repeated && state.tire_sample_age_s < f.sample_hold_max_s - 1e-12;
             if !held {
                 let age = state.tire_sample_age_s;
                 let a = if f.rate_filter_s > 0.0 {
@@ -703,16 +715,28 @@ impl<const D: usize, const C: usize> Bsmc<D, C> {
                 } else {
                     0.0
                 };
+                // A change is divided by the time since the load last changed, not since
+                // the last time-out: after a stalled sensor resumes, the change since the
+                // stale value took the whole stall, and over it the quotient is the load's
+                // mean rate (never above its largest), where the time since the time-out (as
+                // little as one tick) or the last sample interval would make a rate spike.
+                // Without a stall the two times are the same. (A load that really stayed
+                // constant gets a small rate for its first change, the exact one from the
+                // next.)
+                let span = state.tire_change_age_s;
                 for ((rate, now), prev) in state
                     .tire_load_rate
                     .iter_mut()
                     .zip(load)
                     .zip(&state.prev_tire_load_n)
                 {
-                    *rate = a * *rate + (1.0 - a) * (now - prev) / age;
+                    *rate = a * *rate + (1.0 - a) * (now - prev) / span;
                 }
                 state.prev_tire_load_n = *load;
                 state.tire_sample_age_s = 0.0;
+                if !repeated || f.sample_hold_max_s == 0.0 {
+                    state.tire_change_age_s = 0.0;
+                }
             }
         }
         for c in 0..C {

@@ -278,6 +278,157 @@ fn tire_load_rate_is_formed_between_new_samples_of_a_held_load() {
     }
 }
 
+/// The tire-load rate term `−κd·dΔFz/dt` of each corner on every tick of a run of `ctl` fed
+/// the dynamic tire load `load(k)` on tick `k` (everything else at rest).
+fn rate_terms<const D: usize, const C: usize>(
+    ctl: &Bsmc<D, C>,
+    ticks: usize,
+    load: impl Fn(usize) -> [f64; C],
+) -> Vec<[f64; C]> {
+    let kp = ctl.config().tire_load_feedback.unwrap().load_gain;
+    let mut st = ctl.new_state();
+    (0..ticks)
+        .map(|k| {
+            let input = BsmcInput::<D, C> {
+                dynamic_tire_load_n: load(k),
+                ..BsmcInput::default()
+            };
+            let out = ctl.step(&mut st, &input, DT);
+            // The term is `−κp·ΔFz − κd·dΔFz/dt`: its rate part, with ΔFz the input.
+            let mut term = out.tire_feedback_n;
+            for (t, l) in term.iter_mut().zip(input.dynamic_tire_load_n) {
+                *t += kp * l;
+            }
+            term
+        })
+        .collect()
+}
+
+/// A smooth load sampled every `period` ticks, stalled (its sensor stopped, the last value
+/// repeated) from the sample at tick `stall` to tick `resume`, sampled again from there on
+/// with a new phase of its sample grid; `resume == stall` gives the same load never stalled,
+/// on the grid it has after the resume.
+fn held_load<const C: usize>(
+    signal: impl Fn(f64) -> [f64; C],
+    period: usize,
+    stall: usize,
+    resume: usize,
+) -> impl Fn(usize) -> [f64; C] {
+    move |k| {
+        let grid = |k: usize, phase: usize| {
+            let k = i64::try_from(k).unwrap();
+            let phase = i64::try_from(phase).unwrap();
+            let p = i64::try_from(period).unwrap();
+            usize::try_from(phase + (k - phase).div_euclid(p) * p).unwrap_or(0)
+        };
+        let sample = if stall == resume || k >= resume {
+            grid(k, resume)
+        } else if k >= stall {
+            stall
+        } else {
+            grid(k, 0)
+        };
+        #[allow(clippy::cast_precision_loss)]
+        signal(sample as f64 * DT)
+    }
+}
+
+fn resumed_load_gives_no_rate_kick<const D: usize, const C: usize>(name: &str, ctl: &Bsmc<D, C>) {
+    // A held-sample load (a smooth ΔFz refreshed every 5 ticks) whose sensor stops for four to
+    // five times `sample_hold_max_s` and resumes with the smooth load's next sample, at every
+    // phase of the resume against the hold time-outs (one of them a tick after a time-out).
+    // Oracle: every rate the law forms is a difference quotient of the load's samples, or a
+    // first-order filter's convex combination of such quotients and zero, so by the mean value
+    // theorem its magnitude is at most the load's largest true rate `A·ω`; the term at most
+    // `κd·A·ω` (margin 1e-9 relative, for rounding). After the resume the term must also come
+    // back to that of the same load never stalled.
+    let f = ctl.config().tire_load_feedback.unwrap();
+    let hold_ticks = f.sample_hold_max_s / DT;
+    let (period, stall) = (5_usize, 100_usize);
+    // 5 Hz: over a stall of 80–98 ms the load moves by up to 2·A·sin(ω·T/2) ≈ 2·A.
+    let amp = [2500.0, 2000.0, 1500.0, 1000.0];
+    let omega = 2.0 * std::f64::consts::PI * 5.0;
+    let signal = |t: f64| {
+        let mut l = [0.0; C];
+        for (c, v) in l.iter_mut().enumerate() {
+            #[allow(clippy::cast_precision_loss)]
+            let phase = 0.7 * c as f64;
+            *v = amp[c] * (omega * t + phase).sin();
+        }
+        l
+    };
+    let bound: Vec<f64> = (0..C)
+        .map(|c| f.load_rate_gain_s * amp[c] * omega * (1.0 + 1e-9))
+        .collect();
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let first_resume = stall + (4.0 * hold_ticks).round() as usize;
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let resume_phases = hold_ticks.round() as usize;
+    let settle = 10 * period;
+    // Largest term over `bound` on any tick, and on the ticks from the resume on (N as well).
+    let (mut worst, mut worst_resumed, mut worst_n) = (0.0_f64, 0.0_f64, 0.0_f64);
+    for resume in first_resume..first_resume + resume_phases {
+        let ticks = resume + 2 * settle;
+        let got = rate_terms(ctl, ticks, held_load(signal, period, stall, resume));
+        let never_stalled = rate_terms(ctl, ticks, held_load(signal, period, resume, resume));
+        for (k, (g, n)) in got.iter().zip(&never_stalled).enumerate() {
+            for c in 0..C {
+                worst = worst.max(g[c].abs() / bound[c]);
+                if k >= resume {
+                    worst_resumed = worst_resumed.max(g[c].abs() / bound[c]);
+                    worst_n = worst_n.max(g[c].abs());
+                }
+                if k >= resume + settle {
+                    assert!(
+                        (g[c] - n[c]).abs() < 1e-3 * bound[c],
+                        "{name}: resume at tick {resume}, tick {k}, corner {c}: {} N, never \
+                         stalled {} N",
+                        g[c],
+                        n[c]
+                    );
+                }
+            }
+        }
+        // The feedback is active: before the stall the term reaches most of its bound.
+        let before = (0..C)
+            .map(|c| {
+                got[..stall]
+                    .iter()
+                    .map(|g| g[c].abs() / bound[c])
+                    .fold(0.0, f64::max)
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            before > 0.8,
+            "{name}: rate term before the stall {before:.3}·κd·A·ω"
+        );
+    }
+    println!(
+        "{name}: largest |κd·dΔFz/dt| term {worst:.3}·κd·A·ω over the resume phases, \
+         {worst_resumed:.3}·κd·A·ω from the resume on (largest {worst_n:.0} N; κd·A·ω {:.0} N \
+         on the largest corner)",
+        bound[0]
+    );
+    assert!(
+        worst <= 1.0,
+        "{name}: rate term {worst:.3}·κd·A·ω after a stalled load resumed"
+    );
+}
+
+#[test]
+fn a_stalled_tire_load_that_resumes_gives_no_rate_kick() {
+    // Seed 001's full car with its configuration's tire-load feedback, and the quarter car
+    // with the same feedback added.
+    let full = common::seed001_full();
+    resumed_load_gives_no_rate_kick("full car", &FullBsmc::full(full_config(), &full).unwrap());
+    let quarter = common::seed001_quarter();
+    let cfg = BsmcConfig {
+        tire_load_feedback: full_config().tire_load_feedback,
+        ..quarter_config()
+    };
+    resumed_load_gives_no_rate_kick("quarter car", &QuarterBsmc::quarter(cfg, &quarter).unwrap());
+}
+
 /// `ṡ` measured on the plant: one tick of the law at state `x`, the plant integrated over a
 /// short `h` with that force, the law evaluated again at the new state and time; compared with
 /// `−c2·s − η·sat(s/φ)` for every coordinate.
