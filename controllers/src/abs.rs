@@ -152,7 +152,9 @@ pub enum AbsConfigError {
     #[error("abs.pressure_rate_kpa_per_s: must be finite and >= 0 kPa/s (0: no rate limit)")]
     PressureRate,
     /// `slip_schedule.identify_slip`.
-    #[error("abs.slip_schedule.identify_slip: must be in (0, 1)")]
+    #[error(
+        "abs.slip_schedule.identify_slip: must be in (0, abs.slip_target]: a wheel held at the target before identification must reach it"
+    )]
     IdentifySlip,
     /// `decel_threshold_mps2`.
     #[error("abs.decel_threshold_mps2: must be finite and > 0 m/s^2")]
@@ -257,7 +259,8 @@ pub struct SlipSchedule {
     /// The surface counts as identified once a wheel's slip reaches this while its command
     /// is below the driver's demand (the PID holds the wheel back: it is at the tire's
     /// limit). It must be at or above the peak slip of the slipperiest surface, so the
-    /// deceleration then reflects the road; a lower value identifies during the pedal ramp,
+    /// deceleration then reflects the road, and at most `slip_target`, which the wheels hold
+    /// until the surface is identified; a lower value identifies during the pedal ramp,
     /// where the command lags the demand anyway, and the schedule then holds the target at
     /// the low deceleration of the ramp (a target that keeps the deceleration low).
     pub identify_slip: f64,
@@ -414,7 +417,9 @@ impl AbsPid {
             if !(sc.rear_slip_scale > 0.0 && sc.rear_slip_scale <= 2.0) {
                 return Err(E::RearSlipScale);
             }
-            if !(sc.identify_slip > 0.0 && sc.identify_slip < 1.0) {
+            // Until identified the wheels regulate at `slip_target`; a higher threshold would
+            // never be reached, and the schedule would silently never act.
+            if !(sc.identify_slip > 0.0 && sc.identify_slip <= config.slip_target) {
                 return Err(E::IdentifySlip);
             }
         }

@@ -479,6 +479,18 @@ fn configs_load_and_validation_names_the_parameter() {
     let e = AbsPid::new(p, None).unwrap_err();
     assert_eq!(e, AbsConfigError::IdentifySlip);
     assert!(e.to_string().starts_with("abs.slip_schedule.identify_slip"));
+    // Above the target the wheels hold before identification: never reached, refused; at the
+    // target it loads.
+    let mut p: AbsPidConfig = common::abs_pid_config();
+    let target = p.slip_target;
+    let sc = p
+        .slip_schedule
+        .as_mut()
+        .expect("the seed 000 file has a schedule");
+    sc.identify_slip = target + 0.01;
+    assert_eq!(AbsPid::new(p, None), Err(AbsConfigError::IdentifySlip));
+    p.slip_schedule.as_mut().unwrap().identify_slip = target;
+    assert!(AbsPid::new(p, None).is_ok());
     let mut c = rule_cfg();
     c.wheel_speed_filter_s = f64::NAN;
     assert_eq!(RuleAbs::new(c), Err(AbsConfigError::Filter));

@@ -1034,7 +1034,7 @@ fn screened_steps_against_the_full_qp(cfg: &MpcConfig, tol: f64) -> f64 {
             assert_full_car_plan_feasible(
                 &model,
                 &travel,
-                &cfg,
+                cfg,
                 &xm,
                 up,
                 s.delta_u_sequence(),

@@ -1582,15 +1582,37 @@ fn validate_abs(raw: &RawAbs, dir: &Path, v: &VehicleGeometry) -> Result<AbsConf
     Ok(out)
 }
 
-/// The PID slip ABS limits its own command rate so its anti-windup knows the command that is
-/// applied; the safety gate slews ABS_CMD again at `limits.abs_pressure_slew_kpa_per_ms`. A law
-/// rate above the gate's (or none, 0) lets the gate cut a step the law believes applied, and
-/// the integrator winds up into wheel lock, so it is refused.
+/// The ABS laws limit their own command rates, and the safety gate slews ABS_CMD again at
+/// `limits.abs_pressure_slew_kpa_per_ms`. A law rate above the gate's lets the gate cut a step
+/// the law believes applied, so it is refused:
+/// - the PID slip law's anti-windup then integrates against a command that is not applied, and
+///   winds up into wheel lock (its rate must also be set: 0 means no limit);
+/// - the rule-based law remembers the pressure at which a wheel went unstable and rebuilds
+///   towards it, which is wrong when the applied pressure lagged its command.
 fn check_abs_rate_within_gate(abs: &AbsConfig, limits: &Limits) -> Result<(), String> {
+    let gate = limits.abs_pressure_slew_kpa_per_s;
+    let too_fast = |what: String, allowed: &str| {
+        format!(
+            "{what} exceeds the safety gate's limits.abs_pressure_slew_kpa_per_ms = {} kPa/ms \
+             ({gate} kPa/s): the gate would slew a command the law believes applied \
+             (allowed: {allowed} <= limits.abs_pressure_slew_kpa_per_ms·1000)",
+            gate / 1000.0
+        )
+    };
+    if let Some(rule) = &abs.rule {
+        for (key, rate) in [
+            ("build_rate_kpa_per_s", rule.build_rate_kpa_per_s),
+            ("slow_build_rate_kpa_per_s", rule.slow_build_rate_kpa_per_s),
+            ("release_rate_kpa_per_s", rule.release_rate_kpa_per_s),
+        ] {
+            if rate > gate {
+                return Err(too_fast(format!("{key} = {rate} kPa/s"), key));
+            }
+        }
+    }
     let Some(pid) = &abs.pid else {
         return Ok(());
     };
-    let gate = limits.abs_pressure_slew_kpa_per_s;
     let rate = pid.pressure_rate_kpa_per_s;
     if rate > 0.0 && rate <= gate {
         return Ok(());
@@ -1600,12 +1622,7 @@ fn check_abs_rate_within_gate(abs: &AbsConfig, limits: &Limits) -> Result<(), St
     } else {
         "pressure_rate_kpa_per_s = 0 (no rate limit)".to_string()
     };
-    Err(format!(
-        "{law} exceeds the safety gate's limits.abs_pressure_slew_kpa_per_ms = {} kPa/ms \
-         ({gate} kPa/s): the gate would slew a command the law believes applied \
-         (allowed: 0 < pressure_rate_kpa_per_s <= limits.abs_pressure_slew_kpa_per_ms·1000)",
-        gate / 1000.0
-    ))
+    Err(too_fast(law, "0 < pressure_rate_kpa_per_s"))
 }
 
 fn validate_valves(raw: &RawValves, dir: &Path) -> Result<ValveConfig, KeyProblem> {

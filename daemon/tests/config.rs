@@ -263,6 +263,33 @@ fn pid_abs_config(params: &str, slew: f64) -> String {
 }
 
 #[test]
+fn a_rule_based_abs_rate_above_the_safety_gate_slew_is_refused_naming_the_rate() {
+    let rule = |slew: f64| {
+        pid_abs_config("../controllers/abs_rule_based.toml", slew)
+            .replace("law = \"pid-slip\"", "law = \"rule-based\"")
+    };
+    // The shipped rule-based ABS: build 140, slow build 46, release 160 kPa/ms. It loads under
+    // the default 200 kPa/ms gate and at a gate of exactly its fastest rate.
+    let c = load_text(&rule(200.0)).unwrap_or_else(|e| panic!("{e}"));
+    let r = c.abs.rule.expect("rule-based ABS parameters");
+    assert_eq!(r.release_rate_kpa_per_s, 160_000.0);
+    load_text(&rule(160.0)).unwrap_or_else(|e| panic!("{e}"));
+    // Slower than the release rate: refused, naming it.
+    let err = load_text(&rule(150.0)).unwrap_err().to_string();
+    assert_eq!(err.lines().count(), 1, "{err}");
+    for needle in [
+        "abs.params_file",
+        "release_rate_kpa_per_s = 160000 kPa/s",
+        "limits.abs_pressure_slew_kpa_per_ms = 150 kPa/ms",
+    ] {
+        assert!(err.contains(needle), "lacks {needle:?}: {err}");
+    }
+    // Slower than the build rate too: the first rate over the gate is named.
+    let err = load_text(&rule(100.0)).unwrap_err().to_string();
+    assert!(err.contains("build_rate_kpa_per_s = 140000 kPa/s"), "{err}");
+}
+
+#[test]
 fn a_pid_abs_rate_above_the_safety_gate_slew_is_refused_naming_both_keys() {
     let seed = "../controllers/abs_pid_seed000.toml";
     // The shipped PID ABS limits its command to 200 kPa/ms, the gate's default: it loads, and

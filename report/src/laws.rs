@@ -134,7 +134,8 @@ impl AbsPidLaw {
             }
             None => None,
         };
-        let law = AbsPid::new(c, fis).map_err(|e| Error::LawConfig(e.to_string()))?;
+        let law = AbsPid::new(c, fis)
+            .map_err(|e| Error::LawConfig(format!("{}: {e}", config.display())))?;
         let state = law.new_state();
         Ok(Self {
             law,
@@ -190,7 +191,8 @@ impl RuleAbsLaw {
     pub fn new(config: &Path, vehicle: &VehicleParams) -> Result<Self, Error> {
         let mut c: RuleAbsConfig = load(config)?;
         c.wheel_radius_m = wheel_radius(vehicle)?;
-        let law = RuleAbs::new(c).map_err(|e| Error::LawConfig(e.to_string()))?;
+        let law =
+            RuleAbs::new(c).map_err(|e| Error::LawConfig(format!("{}: {e}", config.display())))?;
         let state = law.new_state();
         Ok(Self {
             law,

@@ -252,3 +252,40 @@ fn rule_based_abs_beats_locked_wheels_with_and_without_wheel_speed_noise() {
     );
     assert!(worst.1 >= 1.0, "the plain cycle passes: {worst:?}");
 }
+
+#[test]
+fn an_abs_parameter_out_of_range_is_refused_naming_the_file_and_the_parameter() {
+    let sc = stop_scenario("dry_asphalt", 21.6, false);
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("abs-bad-param");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (file, key, bad) in [
+        ("abs_rule_based.toml", "release_rate_kpa_per_s", "-1.0"),
+        ("abs_pid_seed000.toml", "identify_slip", "0.3"),
+    ] {
+        let text = std::fs::read_to_string(root().join("configs/controllers").join(file)).unwrap();
+        let edited: Vec<String> = text
+            .lines()
+            .map(|l| {
+                if l.starts_with(&format!("{key} = ")) {
+                    format!("{key} = {bad}")
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect();
+        assert_ne!(edited.join("\n"), text.trim_end(), "{file} has no {key}");
+        let path = dir.join(file);
+        std::fs::write(&path, edited.join("\n")).unwrap();
+        let err = if file.starts_with("abs_rule") {
+            RuleAbsLaw::new(&path, &sc.vehicle).map(|_| ())
+        } else {
+            AbsPidLaw::new(&path, &sc.vehicle).map(|_| ())
+        }
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains(&path.display().to_string()) && err.contains(key),
+            "{err}"
+        );
+    }
+}

@@ -107,6 +107,63 @@ fn seed001_bsmc_pid_passive_on_three_cars() {
     }
 }
 
+/// A copy of the repository's `configs/` under the test's temporary directory, `edit`ed.
+fn edited_configs(name: &str, edit: impl FnOnce(&std::path::Path)) -> Configs {
+    fn copy(from: &std::path::Path, to: &std::path::Path) {
+        std::fs::create_dir_all(to).unwrap();
+        for e in std::fs::read_dir(from).unwrap() {
+            let e = e.unwrap();
+            let dest = to.join(e.file_name());
+            if e.file_type().unwrap().is_dir() {
+                copy(&e.path(), &dest);
+            } else {
+                std::fs::copy(e.path(), dest).unwrap();
+            }
+        }
+    }
+    let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&root);
+    copy(
+        &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs"),
+        &root.join("configs"),
+    );
+    edit(&root.join("configs"));
+    Configs::new(&root)
+}
+
+#[test]
+fn seed002_refuses_a_pid_force_bound_that_differs_from_the_mpcs() {
+    let c = edited_configs("seed002-bounds", |dir| {
+        let f = dir.join("controllers/pid_seed002_loop.toml");
+        let text = std::fs::read_to_string(&f).unwrap();
+        assert!(text.contains("force_limit_n = 3000.0"));
+        std::fs::write(
+            &f,
+            text.replace("force_limit_n = 3000.0", "force_limit_n = 2500.0"),
+        )
+        .unwrap();
+    });
+    let err = tables::seed002(&c).unwrap_err().to_string();
+    for needle in [
+        "pid_seed002_loop.toml",
+        "loop.force_limit_n = Some(2500.0)",
+        "u_max = 3000 N",
+    ] {
+        assert!(err.contains(needle), "lacks {needle:?}: {err}");
+    }
+    // An asymmetric MPC bound cannot be one limit: refused, naming the keys.
+    let c = edited_configs("seed002-asymmetric", |dir| {
+        let f = dir.join("controllers/mpc_seed002_table1.toml");
+        let text = std::fs::read_to_string(&f).unwrap();
+        std::fs::write(&f, text.replace("z_min = [-0.12]", "z_min = [-0.10]")).unwrap();
+    });
+    let err = tables::seed002(&c).unwrap_err().to_string();
+    assert!(
+        err.contains("mpc_seed002_table1.toml") && err.contains("z_min/z_max"),
+        "{err}"
+    );
+}
+
 #[test]
 fn seed002_table1_passive_pid_mpc() {
     let t = tables::seed002(&configs()).unwrap();

@@ -14,18 +14,65 @@ struct Seed002Row {
     max_displacement_m: Option<f64>,
 }
 
-#[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// The bounds Table 1's runs are checked against. The seed gives none (it bounds Fc by
+/// F_lower/F_upper without values), so they are the MPC's own (`u_max`, `z_max` of
+/// `mpc_seed002_table1.toml`, symmetric), and the PID must be given the same force bound
+/// (`loop.force_limit_n` of `pid_seed002_loop.toml`) for the comparison to be like for like.
+#[derive(Debug, Clone, Copy)]
 struct Seed002Limits {
     force_n: f64,
     travel_m: f64,
+}
+
+const MPC_FILE: &str = "mpc_seed002_table1.toml";
+const PID_FILE: &str = "pid_seed002_loop.toml";
+
+fn seed002_limits(c: &Configs) -> Result<Seed002Limits, Error> {
+    let mp = c.controller(MPC_FILE);
+    let t = read_table(&mp)?;
+    let bound = |lo: &str, hi: &str| -> Result<f64, Error> {
+        let one = |key: &str| match t
+            .get(key)
+            .and_then(toml::Value::as_array)
+            .map(Vec::as_slice)
+        {
+            Some([v]) => v.as_float(),
+            _ => None,
+        };
+        match (one(lo), one(hi)) {
+            (Some(l), Some(h)) if h > 0.0 && l == -h => Ok(h),
+            _ => Err(Error::Invalid {
+                path: mp.clone(),
+                what: format!(
+                    "{lo}/{hi}: Table 1's check needs one symmetric bound each (the quarter car's \
+                     one force and one travel)"
+                ),
+            }),
+        }
+    };
+    let lim = Seed002Limits {
+        force_n: bound("u_min", "u_max")?,
+        travel_m: bound("z_min", "z_max")?,
+    };
+    let pp = c.controller(PID_FILE);
+    let pid = PidLoop::load(&pp)?.config.force_limit_n;
+    if pid != Some(lim.force_n) {
+        return Err(Error::Invalid {
+            path: pp,
+            what: format!(
+                "loop.force_limit_n = {pid:?} differs from the MPC's u_max = {} N ({MPC_FILE}): \
+                 Table 1 compares the two under the same force bound",
+                lim.force_n
+            ),
+        });
+    }
+    Ok(lim)
 }
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Seed002Published {
     source: String,
-    limits: Seed002Limits,
     row: Vec<Seed002Row>,
 }
 
@@ -48,7 +95,7 @@ fn step_tire_load_ratio(s: &Scenario) -> Option<f64> {
 /// random road: maximum and RMS body acceleration, comfort band (ours: the ISO 2631-1 band of
 /// the Wk-weighted RMS; the seed's: its own words), maximum body displacement, and the three
 /// constraints as ratios (peak force over u_max, peak travel over its limit, peak dynamic over
-/// static tire load; `configs/published/seed002.toml` `[limits]`).
+/// static tire load; the bounds from [`seed002_limits`]).
 ///
 /// # Errors
 /// Missing or invalid files, or a run that fails.
@@ -59,7 +106,7 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
     let mut reproduced = true;
     let mut notes = Vec::new();
     let mut all_ok = true;
-    let lim = pubd.limits;
+    let lim = seed002_limits(c)?;
     let mut mpc_step: Option<(f64, f64, f64)> = None;
     for road in ["sine", "step", "random"] {
         let s = c.scenario(&format!("seed002_{road}.toml"))?;
@@ -71,8 +118,8 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
         let mut figs = Vec::new();
         for law in ["passive", "pid", "mpc"] {
             let cfg = match law {
-                "pid" => Some("pid_seed002_loop.toml"),
-                "mpc" => Some("mpc_seed002_table1.toml"),
+                "pid" => Some(PID_FILE),
+                "mpc" => Some(MPC_FILE),
                 _ => None,
             };
             let r = run_law(c, &s, law, cfg)?;
@@ -160,7 +207,7 @@ pub fn seed002(c: &Configs) -> Result<SeedTable, Error> {
         "Seed 002 does not reproduce its car's parameters: the Lin-Kanellakopoulos benchmark quarter car (configs/vehicles/seed002_quarter.toml) stands in; its random road is unspecified (ISO 8608 class A at 20 m/s here: on the rougher roads measured some law lifts the wheel, configs/roads/seed002_random.toml lists them; the seed's passive RMS of 2.37 m/s² needs a road on which this car's wheel leaves the ground even passive). Absolute figures therefore differ; the ranking is the comparison. Limits (the seed gives none): |u| ≤ {} N, |travel| ≤ {} m, dynamic tire load below the static load.",
         lim.force_n, lim.travel_m
     ));
-    let pid_loop = PidLoop::load(&c.controller("pid_seed002_loop.toml"))?;
+    let pid_loop = PidLoop::load(&c.controller(PID_FILE))?;
     let cp = pid_loop.critical_point(&c.scenario("seed002_sine.toml")?)?;
     let cp_text = cp.map_or(String::new(), |cp| {
         format!(
