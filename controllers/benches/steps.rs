@@ -165,8 +165,8 @@ fn mpc_full_car(c: &mut Criterion) {
         MpcPath::Solver
     );
     // With screening and polish (mpc_full_car.toml). Cold: `reset` forgets the previous
-    // tick's active set, so the polish starts from no rows (on this tick it certifies the
-    // optimum without clarabel).
+    // tick's active set, so the screening guess starts from nothing (one clarabel solve of 6
+    // of the 120 rows on this tick).
     c.bench_function("mpc_full_car_step_constraints_active", |b| {
         b.iter(|| {
             mpc.reset(&mut s);
@@ -174,8 +174,8 @@ fn mpc_full_car(c: &mut Criterion) {
             black_box(mpc.step(&mut s, black_box(&inp), common::LOOP_PERIOD_S))
         });
     });
-    // Warm: the previous tick's active set (here the same tick's) starts the polish, as in a
-    // running loop.
+    // Warm: the previous tick's active set (here the same tick's) starts the guess, as in a
+    // running loop (one solve of the same rows; a shorter polish).
     c.bench_function("mpc_full_car_step_constraints_active_warm", |b| {
         b.iter(|| {
             mpc.initialize(&mut s, &hard, &[0.0; 4]);

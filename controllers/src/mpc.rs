@@ -68,9 +68,8 @@
 //! convex, so the optimum of the QP restricted to `S` is the optimum of the full QP whenever
 //! it satisfies the rows left out (it is feasible for the full QP and optimal for a
 //! relaxation of it). `S` starts as a guess: the rows `ΔU*` violates and the previous
-//! tick's active rows; after each solve every row left
-//! out is checked on the result, the violated ones join `S` (with the polish, also the rows
-//! a polish from that result makes active), and the QP is solved again
+//! tick's active rows, or with the polish its guess below; after each solve every row left
+//! out is checked on the result, the violated ones join `S`, and the QP is solved again
 //! until none is (at most four rounds, then the full QP). The
 //! reduced QPs are built once per state with fixed row capacities (4, 8, …, 32, 40, …):
 //! every row slot dense over the decision vector, its values written per solve
@@ -86,16 +85,18 @@
 //! factorisation of `Â·D⁻¹·Âᵀ`, `D` the Hessian in `v`), drops a row whose multiplier is
 //! negative or adds the most violated row, and repeats (a primal–dual active-set step) until
 //! every multiplier is `≥ 0` and every row of the **full** QP holds: those are the KKT
-//! conditions of the full QP, so the point is its optimum to rounding. Each constrained tick
-//! first runs it from the previous tick's active rows (none on a cold tick): when it
-//! certifies, that point is the tick's answer and `clarabel` is not called (a running
-//! loop's active set changes little from tick to tick; on the tests' random states and bump
-//! runs it certified on every tick, cold ones included). When it does not (dependent rows,
-//! no settling within `2·n` steps), the tick goes to `clarabel` (screened or full), and the
-//! polish started from the rows the `clarabel` solution holds active (`z > s`) replaces
-//! that solution when it certifies; otherwise the tick keeps the `clarabel` solution.
-//! [`MpcOutput`] reports the solves (0 when the polish alone answered), the rows of the last
-//! one, and whether the moves are polished.
+//! conditions of the full QP, so the point is its optimum to rounding. Started from the rows
+//! the `clarabel` solution holds active (`z > s`), it replaces that solution. Started before
+//! the first solve from the previous tick's active rows (none on a cold tick), its active
+//! rows are the guess `S`: `clarabel` then solves the QP on just those rows, its result must
+//! pass the re-check of every row like any other, and one solve usually suffices (always, on
+//! the tests' random states and bump runs). A certified guess is already the full QP's
+//! optimum: `clarabel` still solves (its answer is checked against every row and polished
+//! like any other), but if it fails, the certified guess answers the tick instead of the
+//! full QP or the fallback. A polish that does not verify
+//! (dependent rows, no settling within `2·n` steps) changes nothing: the tick keeps the
+//! `clarabel` solution. [`MpcOutput`] reports the solves, the rows of the last one, and
+//! whether the moves are polished.
 //!
 //! `clarabel` 0.11's `solve` is **not** allocation-free, and it reads the clock: its internal
 //! timers (`Timers`, a map of named sub-timers, always on; no setting disables them) call
@@ -106,15 +107,13 @@
 //! does not grow). Everything else in the
 //! tick (our workspaces, the `update_q`/`update_b` data updates, the KKT factorisation and
 //! its buffers, the solution vectors) is preallocated. So: the unconstrained path and the
-//! "unconstrained optimum is feasible" path allocate nothing and read no clock, nor does a
-//! constrained tick the polish answers alone; a tick that calls `clarabel` makes that one
-//! allocation and a few clock reads inside it per solve (checked by the crate's allocation
-//! test; with screening, one solve per screening round — the reduced QPs' `update_A`, the
-//! screening sets and the polish use preallocated buffers). On a few full-car ticks a solve
-//! makes a second allocation inside `clarabel`, with or without screening (measured on 200
-//! random constrained states, every tick through `clarabel`: 1 tick of 198 with the full QP,
-//! 3 with screening). If
-//! `clarabel` fails (numerical error,
+//! "unconstrained optimum is feasible" path allocate nothing and read no clock; a tick on
+//! which a constraint is active makes that one allocation and a few clock reads inside
+//! `clarabel` per solve (checked by the crate's allocation test; with screening, one solve
+//! per screening round — the reduced QPs' `update_A`, the screening sets and the polish use
+//! preallocated buffers). On a few full-car ticks a solve makes a second allocation inside
+//! `clarabel`, with or without screening (measured on 200 random constrained states: 1 tick
+//! of 198 with the full QP, 3 with screening and polish). If `clarabel` fails (numerical error,
 //! iteration limit, infeasible hard constraints) the tick falls back to `ΔU*` clipped to the
 //! input-rate and input bounds, and says so in [`MpcOutput::path`].
 
@@ -191,11 +190,10 @@ pub struct MpcSolverConfig {
     /// Off: every row, every solve.
     #[serde(default)]
     pub screening: bool,
-    /// Active-set polish: from a guess of the active rows (first the previous tick's, then
-    /// the interior-point solution's), solve the QP's optimality conditions exactly and keep
-    /// that solution when it is verified optimal (every row satisfied, every multiplier ≥ 0;
-    /// verified from the previous tick's rows, `clarabel` is not called); otherwise keep the
-    /// solver's.
+    /// Active-set polish: from a guess of the active rows (the interior-point solution's, or
+    /// with `screening` first the previous tick's), solve the QP's optimality conditions
+    /// exactly and keep that solution when it is verified optimal (every row satisfied, every
+    /// multiplier ≥ 0); otherwise keep the solver's.
     #[serde(default)]
     pub polish: bool,
 }
@@ -434,7 +432,7 @@ pub enum MpcPath {
     Unconstrained,
     /// Constraints configured but the closed-form optimum satisfies them.
     UnconstrainedFeasible,
-    /// The QP was solved: by `clarabel`, or by the polish alone (`solves == 0`).
+    /// The QP was solved by `clarabel`.
     Solver,
     /// `clarabel` failed; the clipped closed-form optimum was used.
     Fallback,
@@ -1400,25 +1398,6 @@ impl Mpc {
         None
     }
 
-    /// Before any solve (polish configured): the polish started from the previous tick's
-    /// active rows (none on a cold tick). When it certifies a KKT point of the full, convex QP
-    /// (every multiplier `≥ 0`, every row holding), that point is the QP's optimum and no
-    /// solve can improve it: its moves go to `state.du_seq`, its active rows are the next
-    /// tick's guess, and `true` is returned. Otherwise nothing changes but `state.act`.
-    fn polish_from_previous(&self, state: &mut MpcState, tally: &mut QpTally, m: usize) -> bool {
-        state.act.clear();
-        state.act.extend_from_slice(&state.warm);
-        let Some(eps) = self.polish(state) else {
-            return false;
-        };
-        state.du_seq.copy_from(&state.du_try);
-        tally.slack = eps;
-        tally.polished = true;
-        state.warm.clear();
-        state.warm.extend(state.act.iter().filter(|&&r| r < m));
-        true
-    }
-
     /// Constraint screening. The QP is convex, so the optimum of the QP with a subset `S` of
     /// the rows is the optimum of the full QP whenever it satisfies the rows left out (it is
     /// feasible for the full QP and optimal for a relaxation of it). `S` starts as a guess
@@ -1434,27 +1413,51 @@ impl Mpc {
         let tol = self.config.solver.tolerance;
         state.selected.clear();
         state.chosen.fill(false);
-        // The guess (never changes the optimum, only the rounds it takes): the rows `ΔU*`
-        // violates and the previous tick's active rows (a running loop's active set changes
-        // little from tick to tick). `state.du_seq` still holds ΔU*.
-        state.a_du_work.gemv(1.0, &self.a_du, &state.du_seq, 0.0);
-        for r in 0..m {
-            if state.a_du_work[r] > state.b[r] {
-                state.selected.push(r);
-                state.chosen[r] = true;
+        // The guess (never changes the optimum, only the rounds it takes): with the polish,
+        // the active rows of a polish started from the previous screened tick's active rows
+        // (a running loop's active set changes little from tick to tick; none on a cold
+        // tick), when it reaches the full QP's optimum; otherwise the rows `ΔU*` violates and
+        // the previous tick's active rows.
+        // A certified guess is the full QP's optimum already (its slack and how many of the
+        // rows in `selected` are its active rows): kept if clarabel then fails.
+        let mut certified = None;
+        if self.config.solver.polish {
+            state.act.clear();
+            state.act.extend_from_slice(&state.warm);
+            if let Some(eps) = self.polish(state) {
+                for &r in &state.act {
+                    if r < m {
+                        state.selected.push(r);
+                        state.chosen[r] = true;
+                    }
+                }
+                // ΔU* is no longer needed (the guess is made); the certified moves take its
+                // place, so every failure below still has the exact optimum to return.
+                state.du_seq.copy_from(&state.du_try);
+                certified = Some((eps, state.selected.len()));
             }
         }
-        for &r in &state.warm {
-            if !state.chosen[r] {
-                state.selected.push(r);
-                state.chosen[r] = true;
+        if certified.is_none() {
+            // `state.du_seq` still holds ΔU* (the polish used `a_du_work`).
+            state.a_du_work.gemv(1.0, &self.a_du, &state.du_seq, 0.0);
+            for r in 0..m {
+                if state.a_du_work[r] > state.b[r] {
+                    state.selected.push(r);
+                    state.chosen[r] = true;
+                }
+            }
+            for &r in &state.warm {
+                if !state.chosen[r] {
+                    state.selected.push(r);
+                    state.chosen[r] = true;
+                }
             }
         }
         state.warm.clear();
         for _ in 0..MAX_SCREENING_ROUNDS {
             let k = state.selected.len();
             let Some(red) = state.reduced.iter_mut().find(|red| red.cap >= k) else {
-                return false;
+                return Self::keep_certified(state, tally, certified);
             };
             let cap = red.cap;
             for j in 0..nv {
@@ -1484,7 +1487,7 @@ impl Mpc {
                 || solver.update_q(&state.q_v).is_err()
                 || solver.update_b(&red.b).is_err()
             {
-                return false;
+                return Self::keep_certified(state, tally, certified);
             }
             solver.solve();
             tally.solves += 1;
@@ -1494,7 +1497,7 @@ impl Mpc {
                 solver.solution.status,
                 SolverStatus::Solved | SolverStatus::AlmostSolved
             ) {
-                return false;
+                return Self::keep_certified(state, tally, certified);
             }
             let v = nalgebra::DVectorView::from_slice(&solver.solution.x[..nv], nv);
             state.du_try.gemv(1.0, &self.l_inv_t, &v, 0.0);
@@ -1556,7 +1559,25 @@ impl Mpc {
                 }
             }
         }
-        false
+        Self::keep_certified(state, tally, certified)
+    }
+
+    /// After a failed screened solve: the certified guess, when there was one, is the full
+    /// QP's optimum (its moves already in `state.du_seq`); it answers the tick and its active
+    /// rows (the first `k` of `state.selected`) are the next tick's guess. `false` without one.
+    fn keep_certified(
+        state: &mut MpcState,
+        tally: &mut QpTally,
+        certified: Option<(f64, usize)>,
+    ) -> bool {
+        let Some((eps, k)) = certified else {
+            return false;
+        };
+        state.warm.clear();
+        state.warm.extend_from_slice(&state.selected[..k]);
+        tally.slack = eps;
+        tally.polished = true;
+        true
     }
 
     /// Plant state dimension nx.
@@ -1772,14 +1793,10 @@ impl Controller for Mpc {
                         state.aq.gemv_tr(1.0, &self.a_v_t, &qv, 0.0);
                     }
                 }
-                let polished = !feasible
-                    && self.config.solver.polish
-                    && self.polish_from_previous(state, &mut tally, m);
-                let screened = !polished
-                    && !feasible
+                let screened = !feasible
                     && !state.reduced.is_empty()
                     && self.solve_screened(state, &mut tally);
-                if polished || screened || self.solve_full(state, &mut tally) {
+                if screened || self.solve_full(state, &mut tally) {
                     path = MpcPath::Solver;
                 }
             }

@@ -945,6 +945,53 @@ fn full_car_screened_step_equals_the_full_qp_and_holds_every_constraint() {
     println!("screening alone: largest relative error of the first move {largest:.1e}");
 }
 
+#[test]
+fn a_certified_guess_answers_the_tick_when_clarabel_fails() {
+    // Clarabel allowed one iteration cannot solve the benchmark's tick. With the polish, the
+    // guess it certified before the solve is the full QP's optimum and answers the tick;
+    // without it the tick falls back to the clipped unconstrained move.
+    let (model, travel) =
+        controllers::mpc::full_car_model(&common::seed001_full(), common::LOOP_PERIOD_S, &[])
+            .unwrap();
+    let mut cfg: MpcConfig = common::load_config("mpc_full_car.toml");
+    cfg.solver.max_iter = 1;
+    let mut xp = vec![0.0; 14];
+    xp[plant::models::full::ZU[0]] = -0.13;
+    xp[plant::models::full::VZG] = 0.3;
+    xp[plant::models::full::VZU[0]] = -0.8;
+    let up = [0.0; 4];
+    let xm_prev = DVector::from_column_slice(&xp);
+    let xm = &model.a * &xm_prev;
+    let (reference, _) = full_car_reference(&model, &travel, &cfg, &xm, &up);
+    let du_ref: Vec<f64> = (0..4).map(|m| reference[m] * cfg.input_scale[m]).collect();
+    let scale = du_ref.iter().fold(1.0_f64, |a, v| a.max(v.abs()));
+    let mut alone = cfg.clone();
+    alone.solver.polish = false;
+    for (polish, cfg) in [(true, cfg), (false, alone)] {
+        let mpc = Mpc::new(cfg, &model, Some(&travel)).unwrap();
+        let mut s = mpc.new_state();
+        mpc.initialize(&mut s, xm_prev.as_slice(), &up);
+        let out = mpc.step(
+            &mut s,
+            &input(xm.as_slice(), &[0.0; 3]),
+            common::LOOP_PERIOD_S,
+        );
+        assert!(out.solves >= 1, "{out:?}");
+        if polish {
+            assert!(out.path == MpcPath::Solver && out.polished, "{out:?}");
+            for m in 0..4 {
+                assert!(
+                    (out.du[m] - du_ref[m]).abs() <= 1e-6 * scale,
+                    "Δu {:?} vs the full QP's {du_ref:?}",
+                    out.du
+                );
+            }
+        } else {
+            assert_eq!(out.path, MpcPath::Fallback, "{out:?}");
+        }
+    }
+}
+
 /// The benchmark's tick and random states near the bounds, each solved by the MPC `cfg`
 /// (screening on) cold and again warm, against the full QP solved independently: the first
 /// moves within `tol` (relative), every constraint of the plan held. Returns the largest
@@ -1016,17 +1063,8 @@ fn screened_steps_against_the_full_qp(cfg: &MpcConfig, tol: f64) -> f64 {
             }
             if out.path == MpcPath::Solver {
                 assert_eq!(out.polished, polish, "{out:?}");
-                if !polish {
-                    // Clarabel on a screened subset of the rows.
-                    assert!(out.qp_rows < rows && out.solves >= 1, "{out:?}");
-                } else if pass == "warm" {
-                    // The polish from the active rows the cold pass left certifies the
-                    // optimum without a solve.
-                    assert_eq!(out.solves, 0, "{out:?}");
-                } else {
-                    // Cold: the polish from no rows, or clarabel on a screened subset.
-                    assert!(out.solves == 0 || out.qp_rows < rows, "{out:?}");
-                }
+                // Clarabel solves every constrained tick, on a screened subset of the rows.
+                assert!(out.qp_rows < rows && out.solves >= 1, "{out:?}");
                 assert!((out.slack - ref_slack).abs() <= tol.max(1e-6) * (1.0 + ref_slack));
             } else {
                 assert_eq!(out.path, MpcPath::UnconstrainedFeasible);
@@ -1156,7 +1194,7 @@ fn full_car_bump_against_the_full_qp(
     let mut x = DVector::zeros(14);
     let mut x_prev = x.clone();
     let mut u = [0.0; 4];
-    let (mut solved, mut one_solve, mut polished, mut no_solve) = (0, 0, 0, 0);
+    let (mut solved, mut one_solve, mut polished) = (0, 0, 0);
     let (mut worst, mut worst_ipm) = (0.0_f64, 0.0_f64);
     for k in 0..ticks {
         let t = k as f64 * dt;
@@ -1179,10 +1217,8 @@ fn full_car_bump_against_the_full_qp(
             .max((0..4).fold(0.0_f64, |a, m| a.max((out.du[m] - ipm.du[m]).abs())) / 5000.0);
         if out.path == MpcPath::Solver {
             solved += 1;
-            // With the polish most running ticks need no clarabel solve (its start from the
-            // previous tick's active rows certifies the optimum); the rest one, seldom more.
-            one_solve += usize::from(out.solves <= 1);
-            no_solve += usize::from(out.solves == 0);
+            assert!(out.solves >= 1, "tick {k}: {out:?}");
+            one_solve += usize::from(out.solves == 1);
             polished += usize::from(out.polished);
         }
         u.copy_from_slice(&out.u);
@@ -1201,8 +1237,7 @@ fn full_car_bump_against_the_full_qp(
         x = &ad * &x + &bd * &w;
     }
     println!(
-        "{solved} of {ticks} ticks solved a QP, {one_solve} with at most one clarabel solve \
-         ({no_solve} with none), \
+        "{solved} of {ticks} ticks solved a QP, {one_solve} with one clarabel solve, \
          {polished} polished; first move against the polished full QP: largest relative \
          difference {worst:.1e}; against clarabel alone: {:.1} N",
         worst_ipm * 5000.0

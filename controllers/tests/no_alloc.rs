@@ -250,8 +250,8 @@ fn full_car_mpc_ticks_allocate_only_inside_clarabel() {
     prev[plant::models::full::VZU[0]] = -0.8;
     let next = &model.a * nalgebra::DVector::from_row_slice(&prev);
     let inp = MpcInput::from_slices(next.as_slice(), &[0.0; 3]).unwrap();
-    // The file's settings: the polish certifies the optimum without clarabel, so the tick
-    // allocates nothing. Screening alone: clarabel solves, and allocates inside.
+    // The file's settings (screening and polish) and screening alone: clarabel solves every
+    // constrained tick, and allocates inside it.
     let mut alone = cfg.clone();
     alone.solver.polish = false;
     for (what, cfg) in [("screening and polish", cfg), ("screening alone", alone)] {
@@ -267,7 +267,7 @@ fn full_car_mpc_ticks_allocate_only_inside_clarabel() {
             let (out, n) = allocations(|| mpc.step(&mut s, &inp, common::LOOP_PERIOD_S));
             assert_eq!(out.path, MpcPath::Solver);
             assert_eq!(out.polished, polish);
-            assert_eq!(out.solves == 0, polish, "{out:?}");
+            assert!(out.solves >= 1, "{out:?}");
             per_tick.push((n, out.solves));
         }
         println!(
@@ -275,12 +275,8 @@ fn full_car_mpc_ticks_allocate_only_inside_clarabel() {
             &per_tick[..3]
         );
         // Measured: one allocation (clarabel's timer map) per solve; a little slack for
-        // other clarabel versions, and nothing that grows with the ticks. None without a
-        // solve.
+        // other clarabel versions, and nothing that grows with the ticks.
         for &(n, solves) in &per_tick {
-            if solves == 0 {
-                assert_eq!(n, 0, "{per_tick:?}");
-            }
             assert!(n <= 2 * solves as usize + 2, "{per_tick:?}");
         }
         assert_eq!(per_tick[0], *per_tick.last().unwrap());
