@@ -215,6 +215,7 @@ fn abs(c: &mut Criterion) {
     let mut s = lv.new_state();
     let h = LevellingInput {
         ride_height_m: [0.004, -0.002, 0.011, 0.0],
+        ..LevellingInput::default()
     };
     c.bench_function("levelling_step_4_corners", |b| {
         b.iter(|| black_box(lv.step(&mut s, black_box(&h), 0.002)));

@@ -197,6 +197,9 @@ pub enum AbsConfigError {
     /// `levelling.target_height_m`.
     #[error("levelling.target_height_m: must be finite")]
     TargetHeight,
+    /// `levelling.standstill_speed_mps` / `levelling.standstill_settle_s`.
+    #[error("levelling.standstill_speed_mps/standstill_settle_s: must be finite and >= 0 (m/s, s)")]
+    Standstill,
 }
 
 /// Input shared by both ABS controllers.
@@ -926,13 +929,24 @@ pub struct LevellingConfig {
     /// Time constant of the ride-height low-pass filter, s (levelling must ignore ride
     /// motion; 0 = unfiltered).
     pub height_filter_s: f64,
+    /// While the driver brakes, levelling holds (valves closed, filter restarted): the pitch
+    /// of a stop is a transient load transfer, not a load change, and levelling it away
+    /// leaves the car off its height when the pitch releases. Standing on the brake at or
+    /// below this reference speed, m/s, the car levels again (loading at a standstill)...
+    pub standstill_speed_mps: f64,
+    /// ...once it has stood this long, s, for the stop's pitch to decay.
+    pub standstill_settle_s: f64,
 }
 
-/// Input: measured ride height per corner, m.
+/// Input: measured ride height per corner, m, and whether the driver brakes at what speed.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct LevellingInput {
     /// Ride height per corner, m.
     pub ride_height_m: [f64; WHEELS],
+    /// The driver brakes (pedal pressed).
+    pub braking: bool,
+    /// Reference (vehicle) speed, m/s; non-finite counts as moving.
+    pub speed_mps: f64,
 }
 
 /// Output of [`Levelling`].
@@ -946,6 +960,8 @@ pub struct LevellingOutput {
     pub error_m: [f64; WHEELS],
     /// True where the corner is levelling.
     pub active: [bool; WHEELS],
+    /// Levelling holds because the driver brakes (moving, or not yet settled at a standstill).
+    pub brake_hold: bool,
 }
 
 /// State of [`Levelling`].
@@ -954,11 +970,16 @@ pub struct LevellingState {
     height: [f64; WHEELS],
     active: [bool; WHEELS],
     primed: bool,
+    /// Time stood braking at or below the standstill speed, s.
+    standstill_s: f64,
 }
 
 /// Ride height to target with hysteresis: `valve = clamp(gain·(target − h_f), −1, 1)` while
 /// active, 0 while idle; `h_f` is the first-order filtered height (exact discretisation,
-/// `h_f ← h_f + (1 − e^(−dt/T))·(h − h_f)`, the first sample initialises it).
+/// `h_f ← h_f + (1 − e^(−dt/T))·(h − h_f)`, the first sample initialises it). Held (valves
+/// closed, the filter restarted) while the driver brakes, except standing at a standstill for
+/// `standstill_settle_s` (air-suspension ECUs suspend levelling while braking for the reason
+/// `standstill_speed_mps` gives).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Levelling {
     config: LevellingConfig,
@@ -986,6 +1007,11 @@ impl Levelling {
         if !finite_nonneg(config.height_filter_s) {
             return Err(E::HeightFilter);
         }
+        if !(finite_nonneg(config.standstill_speed_mps)
+            && finite_nonneg(config.standstill_settle_s))
+        {
+            return Err(E::Standstill);
+        }
         Ok(Self { config })
     }
 }
@@ -1007,6 +1033,24 @@ impl Controller for Levelling {
     fn step(&self, state: &mut LevellingState, input: &LevellingInput, dt: f64) -> LevellingOutput {
         let c = &self.config;
         let mut out = LevellingOutput::default();
+        // Brake hold (see `standstill_speed_mps`).
+        let standing = input.speed_mps.abs() <= c.standstill_speed_mps;
+        if input.braking && standing {
+            if dt_ok(dt) {
+                state.standstill_s += dt;
+            }
+        } else {
+            state.standstill_s = 0.0;
+        }
+        if input.braking && (!standing || state.standstill_s < c.standstill_settle_s) {
+            let standstill_s = state.standstill_s;
+            *state = LevellingState {
+                standstill_s,
+                ..LevellingState::default()
+            };
+            out.brake_hold = true;
+            return out;
+        }
         let k = if !state.primed {
             1.0
         } else if dt_ok(dt) {

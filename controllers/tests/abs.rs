@@ -401,6 +401,8 @@ fn levelling_hysteresis_hand_case() {
         activation_band_m: 0.008,
         gain_per_m: 100.0,
         height_filter_s: 0.0,
+        standstill_speed_mps: 0.2,
+        standstill_settle_s: 1.5,
     };
     let lv = Levelling::new(cfg).unwrap();
     let mut s = lv.new_state();
@@ -420,12 +422,64 @@ fn levelling_hysteresis_hand_case() {
             &mut s,
             &LevellingInput {
                 ride_height_m: [h, h, h, h],
+                ..LevellingInput::default()
             },
             0.01,
         );
         assert_abs_diff_eq!(o.valve_command[0], valve, epsilon = 1e-12);
         assert_eq!(o.active[0], valve != 0.0);
     }
+}
+
+#[test]
+fn levelling_holds_while_braking_and_resumes_after_settling_at_a_standstill() {
+    let cfg: LevellingConfig = common::load_config("air_levelling.toml");
+    let (v_stand, settle) = (cfg.standstill_speed_mps, cfg.standstill_settle_s);
+    assert!(v_stand > 0.0 && settle > 0.0);
+    let lv = Levelling::new(cfg).unwrap();
+    let dt = 0.01;
+    // 20 mm low: far outside the activation band, the valve fills.
+    let low = |braking: bool, speed_mps: f64| LevellingInput {
+        ride_height_m: [-0.02; 4],
+        braking,
+        speed_mps,
+    };
+    let mut s = lv.new_state();
+    let o = lv.step(&mut s, &low(false, 10.0), dt);
+    assert!(o.valve_command[0] > 0.0 && !o.brake_hold, "{o:?}");
+    // Braking while moving, or with an unknown speed: held, valves closed, for any time.
+    for speed in [10.0, 2.0 * v_stand, f64::NAN] {
+        for _ in 0..500 {
+            let o = lv.step(&mut s, &low(true, speed), dt);
+            assert!(
+                o.brake_hold && o.valve_command == [0.0; 4],
+                "{speed}: {o:?}"
+            );
+        }
+    }
+    // Standing on the brake: held for the settling time, then levelling again.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let settle_ticks = (settle / dt).round() as usize;
+    let mut first_open = None;
+    for k in 0..settle_ticks + 10 {
+        let o = lv.step(&mut s, &low(true, 0.5 * v_stand), dt);
+        if o.valve_command[0] > 0.0 && first_open.is_none() {
+            first_open = Some(k);
+        }
+        assert_eq!(o.brake_hold, o.valve_command == [0.0; 4], "{k}: {o:?}");
+    }
+    let k = first_open.expect("levels at a standstill after settling");
+    assert!(
+        k + 1 >= settle_ticks && k <= settle_ticks + 1,
+        "opened at tick {k}"
+    );
+    // Moving off with the brake still pressed holds again at once.
+    let o = lv.step(&mut s, &low(true, 2.0 * v_stand), dt);
+    assert!(o.brake_hold && o.valve_command == [0.0; 4]);
+    // A bad parameter is named.
+    let mut bad = cfg;
+    bad.standstill_settle_s = -1.0;
+    assert_eq!(Levelling::new(bad), Err(AbsConfigError::Standstill));
 }
 
 #[test]
@@ -440,6 +494,7 @@ fn levelling_filter_is_the_first_order_step_response() {
             &mut s,
             &LevellingInput {
                 ride_height_m: [0.01; 4],
+                ..LevellingInput::default()
             },
             0.1,
         );

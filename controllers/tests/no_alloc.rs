@@ -142,6 +142,7 @@ fn fuzzy_abs_levelling_steps_do_not_allocate() {
                 &mut lv_s,
                 &LevellingInput {
                     ride_height_m: [0.01 * t; 4],
+                    ..LevellingInput::default()
                 },
                 0.002,
             ));

@@ -360,22 +360,20 @@ impl Valves {
         LevellingState::default()
     }
 
-    /// Valve commands; closed (and the filter restarted) without valid ride heights, without
-    /// a valid VEHICLE_REF (it cannot tell whether the driver brakes), and while the driver
-    /// brakes: the pitch of a stop is a transient load transfer, not a load change, and
-    /// levelling it away leaves the car off its height when the pitch releases (air-suspension
-    /// ECUs suspend levelling while braking for the same reason). Levelling resumes, its filter
-    /// restarted, once the pedal is released.
+    /// Valve commands; closed (and the filter restarted) without valid ride heights and
+    /// without a valid VEHICLE_REF (it cannot tell whether the driver brakes, nor at what
+    /// speed). The law itself holds while the driver brakes, except after settling at a
+    /// standstill (`controllers::abs::LevellingConfig::standstill_speed_mps`).
     pub fn step(&self, state: &mut LevellingState, input: &ControlInput, dt: f64) -> [f64; 4] {
         match self {
             Self::Closed => [0.0; 4],
             Self::Levelling(l) => {
-                let braking = input.vehicle.value.driver_brake_demand > 0.0;
-                if !input.ride.valid || !input.vehicle.valid || braking {
+                if !input.ride.valid || !input.vehicle.valid {
                     l.reset(state);
                     return [0.0; 4];
                 }
                 let r = &input.ride.value;
+                let v = &input.vehicle.value;
                 let i = LevellingInput {
                     ride_height_m: [
                         r.ride_height_fl,
@@ -383,6 +381,8 @@ impl Valves {
                         r.ride_height_rl,
                         r.ride_height_rr,
                     ],
+                    braking: v.driver_brake_demand > 0.0,
+                    speed_mps: v.ref_speed,
                 };
                 l.step(state, &i, dt).valve_command
             }

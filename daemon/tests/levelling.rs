@@ -2,7 +2,8 @@
 //! lockstep-identical to vecu over vcan) on the demo's run: bump, rough road, braking to a
 //! stop. The levelling law of `configs/controllers/air_levelling.toml` must hold the ride
 //! height while driving (not chase the road or ring), reach a raised target, and keep the
-//! valves closed while the driver brakes, so the stop's pitch is not levelled away.
+//! valves closed while the driver brakes, so the stop's pitch is not levelled away, until the
+//! car has stood on the brake for the settling time.
 
 use std::path::Path;
 
@@ -136,13 +137,35 @@ fn levelling_holds_the_ride_height_on_the_rough_road() {
         "{:?} mm",
         mm(r)
     );
+    // Closed from the pedal until the car has stood on the brake for the settling time
+    // (standing on the brake, it may level again: loading at a standstill).
+    let lv = levelling(0.0).air_valves.levelling.unwrap();
     for run in [&level, &raised] {
+        let standstill_s = first_time(&run.truth_csv, braking_s, "vehicle_speed_mps", |v| {
+            v.abs() <= lv.standstill_speed_mps
+        });
+        let hold_until = standstill_s.map_or(f64::INFINITY, |t| t + lv.standstill_settle_s - 0.05);
         let valve_braking = run
             .records
             .iter()
-            .filter(|x| x.planned_ns as f64 * 1e-9 > braking_s + 0.05)
+            .filter(|x| (braking_s + 0.05..hold_until).contains(&(x.planned_ns as f64 * 1e-9)))
             .map(|x| x.valve.iter().fold(0.0_f64, |m, v| m.max(v.abs())))
             .fold(0.0_f64, f64::max);
+        println!("stood still at {standstill_s:?} s; valves closed until {hold_until:.2} s");
         assert_eq!(valve_braking, 0.0, "valves open while braking");
     }
+}
+
+/// The first time at or after `from` s in vecu's truth log at which column `name` satisfies
+/// `pred`.
+fn first_time(truth_csv: &str, from: f64, name: &str, pred: impl Fn(f64) -> bool) -> Option<f64> {
+    let mut lines = truth_csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let (t, c) = (col("t_s"), col(name));
+    lines.find_map(|line| {
+        let v: Vec<&str> = line.split(',').collect();
+        let ts: f64 = v[t].parse().unwrap();
+        (ts >= from && pred(v[c].parse().unwrap())).then_some(ts)
+    })
 }
