@@ -145,7 +145,8 @@ def header_and_criterion_sections():
                 print(f"\nWhole-loop check, same run: {line}.")
 
     print("\n## Controller steps (`controllers/benches/steps.rs`, `controllers/benches/nn.rs`)\n")
-    print("One `step` of each control law. Baseline: the PID step.\n")
+    print("One `step` of each control law. Baselines: the PID step, and for the full-car MPC the "
+          "same tick with screening alone (clarabel on the screened rows, no polish).\n")
     goal_table(rows, "controllers")
     print("\n`nnpc_step_one_corner` is one corner's NN-predictive optimisation (10 iterations at")
     print("most, N2 90, Nu 20); the seed 000 law runs it for each of the four corners every 10 ms.")

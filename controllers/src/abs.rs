@@ -153,7 +153,7 @@ pub enum AbsConfigError {
     PressureRate,
     /// `slip_schedule.identify_slip`.
     #[error(
-        "abs.slip_schedule.identify_slip: must be in (0, abs.slip_target]: a wheel held at the target before identification must reach it"
+        "abs.slip_schedule.identify_slip: must be in (0, abs.slip_target]: above the target the wheels hold before identification, it is never reached"
     )]
     IdentifySlip,
     /// `decel_threshold_mps2`.
@@ -197,9 +197,12 @@ pub enum AbsConfigError {
     /// `levelling.target_height_m`.
     #[error("levelling.target_height_m: must be finite")]
     TargetHeight,
-    /// `levelling.standstill_speed_mps` / `levelling.standstill_settle_s`.
-    #[error("levelling.standstill_speed_mps/standstill_settle_s: must be finite and >= 0 (m/s, s)")]
-    Standstill,
+    /// `levelling.standstill_speed_mps`.
+    #[error("levelling.standstill_speed_mps: must be finite and >= 0 m/s")]
+    StandstillSpeed,
+    /// `levelling.standstill_settle_s`.
+    #[error("levelling.standstill_settle_s: must be finite and >= 0 s")]
+    StandstillSettle,
 }
 
 /// Input shared by both ABS controllers.
@@ -1007,10 +1010,11 @@ impl Levelling {
         if !finite_nonneg(config.height_filter_s) {
             return Err(E::HeightFilter);
         }
-        if !(finite_nonneg(config.standstill_speed_mps)
-            && finite_nonneg(config.standstill_settle_s))
-        {
-            return Err(E::Standstill);
+        if !finite_nonneg(config.standstill_speed_mps) {
+            return Err(E::StandstillSpeed);
+        }
+        if !finite_nonneg(config.standstill_settle_s) {
+            return Err(E::StandstillSettle);
         }
         Ok(Self { config })
     }

@@ -99,7 +99,8 @@
 //! quarter car, the plant's own moment balance for the half and full car; the dynamic load is
 //! a measured or estimated input).
 //!
-//! `step` does no allocation; a non-finite input gives zero force and says so; a non-positive
+//! `step` does no allocation; a non-finite input gives zero force and says so (and the
+//! tire-load rate restarts at 0 with the next valid input); a non-positive
 //! or non-finite `dt` holds the reference clock and the tire-load rate filter.
 
 use nalgebra::DMatrix;
@@ -856,6 +857,9 @@ impl<const D: usize, const C: usize> Controller for Bsmc<D, C> {
         let mut out = BsmcOutput::default();
         if !input_finite(input) {
             out.invalid_input = true;
+            // The tire-load rate restarts (at 0) with the next valid input: the gap's time is
+            // not counted, so a change across it must not be divided by the time before it.
+            state.tire_initialized = false;
             return out;
         }
         if !state.planned {

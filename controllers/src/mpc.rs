@@ -92,8 +92,8 @@
 //! pass the re-check of every row like any other, and one solve usually suffices (always, on
 //! the tests' random states and bump runs). A certified guess is already the full QP's
 //! optimum: `clarabel` still solves (its answer is checked against every row and polished
-//! like any other), but if it fails, the certified guess answers the tick instead of the
-//! full QP or the fallback. A polish that does not verify
+//! like any other), but if it fails, the certified guess answers the tick
+//! ([`MpcPath::Certified`]) instead of the full QP or the fallback. A polish that does not verify
 //! (dependent rows, no settling within `2·n` steps) changes nothing: the tick keeps the
 //! `clarabel` solution. [`MpcOutput`] reports the solves, the rows of the last one, and
 //! whether the moves are polished.
@@ -434,6 +434,9 @@ pub enum MpcPath {
     UnconstrainedFeasible,
     /// The QP was solved by `clarabel`.
     Solver,
+    /// `clarabel` failed (see [`MpcOutput::solves`]) after the polish had certified its guess
+    /// of the active rows: that guess, the full QP's exact optimum, was used.
+    Certified,
     /// `clarabel` failed; the clipped closed-form optimum was used.
     Fallback,
     /// The input had the wrong dimensions; the previous input is held.
@@ -677,6 +680,8 @@ struct QpTally {
     rows: usize,
     slack: f64,
     polished: bool,
+    /// `clarabel` failed and the polish's certified guess answered the tick.
+    certified_fallback: bool,
 }
 
 /// Solves `G·x = r` in place for a symmetric positive definite `G` (n × n, column-major, both
@@ -1403,9 +1408,10 @@ impl Mpc {
     /// feasible for the full QP and optimal for a relaxation of it). `S` starts as a guess
     /// (below); each round solves the reduced QP, re-checks every row left out on its
     /// result and adds those it violates (and the polish's guess from this result); the
-    /// first result violating none is the optimum, then polished. `false` (nothing
-    /// written to `state.du_seq`) if a solve fails, `S` outgrows the largest reduced QP or
-    /// the rounds run out: the caller solves the full QP.
+    /// first result violating none is the optimum, then polished. If a solve fails, `S`
+    /// outgrows the largest reduced QP or the rounds run out: with a certified guess, that
+    /// guess (already in `state.du_seq`) answers the tick ([`MpcPath::Certified`]); without
+    /// one `false` (nothing written to `state.du_seq`), and the caller solves the full QP.
     fn solve_screened(&self, state: &mut MpcState, tally: &mut QpTally) -> bool {
         let m = self.a_du.nrows();
         let nv = self.phi_y.ncols();
@@ -1577,6 +1583,7 @@ impl Mpc {
         state.warm.extend_from_slice(&state.selected[..k]);
         tally.slack = eps;
         tally.polished = true;
+        tally.certified_fallback = true;
         true
     }
 
@@ -1796,7 +1803,9 @@ impl Controller for Mpc {
                 let screened = !feasible
                     && !state.reduced.is_empty()
                     && self.solve_screened(state, &mut tally);
-                if screened || self.solve_full(state, &mut tally) {
+                if tally.certified_fallback {
+                    path = MpcPath::Certified;
+                } else if screened || self.solve_full(state, &mut tally) {
                     path = MpcPath::Solver;
                 }
             }
@@ -1807,6 +1816,7 @@ impl Controller for Mpc {
             rows: qp_rows,
             slack,
             polished,
+            ..
         } = tally;
 
         // Cost of the chosen sequence: J = (e − Φ·ΔU)ᵀQ(e − Φ·ΔU) + ru·ΔUᵀΔU.

@@ -479,7 +479,12 @@ fn levelling_holds_while_braking_and_resumes_after_settling_at_a_standstill() {
     // A bad parameter is named.
     let mut bad = cfg;
     bad.standstill_settle_s = -1.0;
-    assert_eq!(Levelling::new(bad), Err(AbsConfigError::Standstill));
+    assert_eq!(Levelling::new(bad), Err(AbsConfigError::StandstillSettle));
+    let mut bad = cfg;
+    bad.standstill_speed_mps = f64::NAN;
+    let e = Levelling::new(bad).unwrap_err();
+    assert_eq!(e, AbsConfigError::StandstillSpeed);
+    assert!(e.to_string().starts_with("levelling.standstill_speed_mps"));
 }
 
 #[test]

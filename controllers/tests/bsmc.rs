@@ -429,6 +429,40 @@ fn a_stalled_tire_load_that_resumes_gives_no_rate_kick() {
     resumed_load_gives_no_rate_kick("quarter car", &QuarterBsmc::quarter(cfg, &quarter).unwrap());
 }
 
+#[test]
+fn a_gap_of_invalid_input_gives_no_rate_kick_when_the_load_returns() {
+    // The full car's load sensor returns NaN for 50 ms (invalid input: zero force), then the
+    // smooth load again. Across the gap the law saw no time pass, so without a restart the
+    // load's change over the gap would be divided by the time before it. Oracle as for the
+    // stalled load: at most κd·A·ω.
+    let ctl = FullBsmc::full(full_config(), &common::seed001_full()).unwrap();
+    let f = ctl.config().tire_load_feedback.unwrap();
+    let (amp, omega) = (2500.0, 2.0 * std::f64::consts::PI * 5.0);
+    let bound = f.load_rate_gain_s * amp * omega * (1.0 + 1e-9);
+    // From a zero of the sine to its crest: the load moves by A across the 50 ms gap.
+    let (gap_from, gap_to) = (100, 125);
+    #[allow(clippy::cast_precision_loss)]
+    let load = |k: usize| {
+        if (gap_from..gap_to).contains(&k) {
+            [f64::NAN; 4]
+        } else {
+            [amp * (omega * (k - k % 5) as f64 * DT).sin(); 4]
+        }
+    };
+    let terms = rate_terms(&ctl, 300, load);
+    let worst = terms[gap_to..]
+        .iter()
+        .map(|t| t[0].abs() / bound)
+        .fold(0.0_f64, f64::max);
+    let before = terms[..gap_from]
+        .iter()
+        .map(|t| t[0].abs() / bound)
+        .fold(0.0_f64, f64::max);
+    println!("rate term after the gap {worst:.3}·κd·A·ω (before it {before:.3})");
+    assert!(before > 0.5, "the feedback is active: {before:.3}");
+    assert!(worst <= 1.0, "rate term {worst:.3}·κd·A·ω after the gap");
+}
+
 /// `ṡ` measured on the plant: one tick of the law at state `x`, the plant integrated over a
 /// short `h` with that force, the law evaluated again at the new state and time; compared with
 /// `−c2·s − η·sat(s/φ)` for every coordinate.

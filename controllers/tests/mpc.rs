@@ -962,7 +962,7 @@ fn a_certified_guess_answers_the_tick_when_clarabel_fails() {
     let up = [0.0; 4];
     let xm_prev = DVector::from_column_slice(&xp);
     let xm = &model.a * &xm_prev;
-    let (reference, _) = full_car_reference(&model, &travel, &cfg, &xm, &up);
+    let (reference, ref_slack) = full_car_reference(&model, &travel, &cfg, &xm, &up);
     let du_ref: Vec<f64> = (0..4).map(|m| reference[m] * cfg.input_scale[m]).collect();
     let scale = du_ref.iter().fold(1.0_f64, |a, v| a.max(v.abs()));
     let mut alone = cfg.clone();
@@ -978,7 +978,12 @@ fn a_certified_guess_answers_the_tick_when_clarabel_fails() {
         );
         assert!(out.solves >= 1, "{out:?}");
         if polish {
-            assert!(out.path == MpcPath::Solver && out.polished, "{out:?}");
+            // Reported as such, so a solver failing every tick does not look healthy.
+            assert!(out.path == MpcPath::Certified && out.polished, "{out:?}");
+            assert!(
+                (out.slack - ref_slack).abs() <= 1e-6 * (1.0 + ref_slack),
+                "{out:?}"
+            );
             for m in 0..4 {
                 assert!(
                     (out.du[m] - du_ref[m]).abs() <= 1e-6 * scale,

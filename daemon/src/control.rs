@@ -567,3 +567,63 @@ mod tests {
         assert_eq!((f, l), ([0.0; 4], SuspController::Passive));
     }
 }
+
+#[cfg(test)]
+mod valve_tests {
+    use super::*;
+    use controllers::abs::LevellingConfig;
+
+    fn levelling() -> (Valves, LevellingConfig) {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../configs/controllers/air_levelling.toml"
+        );
+        let c: LevellingConfig = toml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let v = Valves::new(&ValveConfig {
+            law: ValveLawKind::Levelling,
+            levelling: Some(c),
+        })
+        .unwrap();
+        (v, c)
+    }
+
+    /// The car 20 mm low at every corner; VEHICLE_REF valid with `speed` and the pedal.
+    fn low(speed_mps: f64, pedal_kpa: f64) -> ControlInput {
+        let mut i = ControlInput::default();
+        i.ride.valid = true;
+        i.ride.value.ride_height_fl = -0.02;
+        i.ride.value.ride_height_fr = -0.02;
+        i.ride.value.ride_height_rl = -0.02;
+        i.ride.value.ride_height_rr = -0.02;
+        i.vehicle.valid = true;
+        i.vehicle.value.ref_speed = speed_mps;
+        i.vehicle.value.driver_brake_demand = pedal_kpa;
+        i
+    }
+
+    #[test]
+    fn levelling_reads_the_pedal_and_the_reference_speed_from_vehicle_ref() {
+        let (v, c) = levelling();
+        let dt = 0.01;
+        let mut st = v.new_state();
+        assert!(
+            v.step(&mut st, &low(10.0, 0.0), dt)[0] > 0.0,
+            "fills when low"
+        );
+        // Braking at speed: closed however long.
+        for _ in 0..300 {
+            assert_eq!(v.step(&mut st, &low(10.0, 2000.0), dt), [0.0; 4]);
+        }
+        // Standing on the brake: closed for the settling time, then filling.
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let settle = (c.standstill_settle_s / dt).round() as usize;
+        let opened = (0..settle + 10)
+            .position(|_| v.step(&mut st, &low(0.0, 2000.0), dt)[0] > 0.0)
+            .expect("levels at a standstill");
+        assert!(opened + 1 >= settle, "opened after {opened} ticks");
+        // Without a valid VEHICLE_REF: closed.
+        let mut i = low(0.0, 0.0);
+        i.vehicle.valid = false;
+        assert_eq!(v.step(&mut st, &i, dt), [0.0; 4]);
+    }
+}

@@ -1,6 +1,7 @@
 //! Seed 002 Table 1: passive vs PID vs MPC on the quarter car.
 
 use super::*;
+use controllers::mpc::MpcConfig;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -29,30 +30,27 @@ const PID_FILE: &str = "pid_seed002_loop.toml";
 
 fn seed002_limits(c: &Configs) -> Result<Seed002Limits, Error> {
     let mp = c.controller(MPC_FILE);
-    let t = read_table(&mp)?;
-    let bound = |lo: &str, hi: &str| -> Result<f64, Error> {
-        let one = |key: &str| match t
-            .get(key)
-            .and_then(toml::Value::as_array)
-            .map(Vec::as_slice)
-        {
-            Some([v]) => v.as_float(),
-            _ => None,
-        };
-        match (one(lo), one(hi)) {
-            (Some(l), Some(h)) if h > 0.0 && l == -h => Ok(h),
+    // The MPC file as the law reads it: the keys the report's adapter takes first removed.
+    let mut t = read_table(&mp)?;
+    for key in ["sample_time_s", "observer", "extra_outputs"] {
+        t.remove(key);
+    }
+    let mpc: MpcConfig = typed(t, &mp)?;
+    let bound = |lo: &[f64], hi: &[f64], what: &str| -> Result<f64, Error> {
+        match (lo, hi) {
+            (&[l], &[h]) if h > 0.0 && l == -h => Ok(h),
             _ => Err(Error::Invalid {
                 path: mp.clone(),
                 what: format!(
-                    "{lo}/{hi}: Table 1's check needs one symmetric bound each (the quarter car's \
-                     one force and one travel)"
+                    "{what}: Table 1's check needs one symmetric bound (the quarter car's one \
+                     force and one travel), got {lo:?} / {hi:?}"
                 ),
             }),
         }
     };
     let lim = Seed002Limits {
-        force_n: bound("u_min", "u_max")?,
-        travel_m: bound("z_min", "z_max")?,
+        force_n: bound(&mpc.u_min, &mpc.u_max, "u_min/u_max")?,
+        travel_m: bound(&mpc.z_min, &mpc.z_max, "z_min/z_max")?,
     };
     let pp = c.controller(PID_FILE);
     let pid = PidLoop::load(&pp)?.config.force_limit_n;
