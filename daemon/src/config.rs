@@ -1214,7 +1214,8 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
     }
     if air_valves.law == ValveLawKind::Levelling {
         needs(Input::RideHeight, "air_valves.law = \"levelling\"")?;
-        // Levelling holds while the driver brakes, which it reads from VEHICLE_REF.
+        // Levelling holds while the driver brakes until the car has stood still: it reads the
+        // pedal and the reference speed from VEHICLE_REF.
         needs(Input::VehicleRef, "air_valves.law = \"levelling\"")?;
     }
     if abs.law != AbsLawKind::PassThrough {
