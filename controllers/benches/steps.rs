@@ -256,6 +256,7 @@ fn bsmc(c: &mut Criterion) {
         deflection_m: [0.03],
         deflection_rate_mps: [-0.2],
         dynamic_tire_load_n: [500.0],
+        tire_load_fresh: None,
     };
     c.bench_function("bsmc_quarter_car_step", |b| {
         b.iter(|| black_box(q.step(&mut qs, black_box(&qi), 0.002)));
@@ -273,6 +274,7 @@ fn bsmc(c: &mut Criterion) {
         deflection_m: [0.03, -0.02, 0.01, 0.0],
         deflection_rate_mps: [-0.2, 0.1, 0.3, -0.1],
         dynamic_tire_load_n: [500.0, -300.0, 200.0, 0.0],
+        tire_load_fresh: None,
     };
     c.bench_function("bsmc_full_car_step", |b| {
         b.iter(|| black_box(f.step(&mut fs, black_box(&fi), 0.002)));

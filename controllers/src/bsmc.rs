@@ -66,12 +66,15 @@
 //! frame slower than the loop): the rate is then formed only between new samples, over the
 //! time between them — a per-tick difference of a held signal is zero on the held ticks and
 //! the whole change divided by one tick on the new one, a pulse train that `κd` turns into
-//! force chatter. A value equal to the previous one counts as held, for at most a configured
-//! time; after it the rate falls to zero. A change is always divided by the time since the
-//! load last changed, so a load whose sensor stalled and then resumes gives the mean rate over
-//! the stall, never the whole change over the few ticks since the hold timed out (a load that
-//! really stayed constant and starts moving again gets a small rate for its first new sample,
-//! the exact one from the next). Its reaction
+//! force chatter. Which ticks bring a new sample the caller says
+//! ([`BsmcInput::tire_load_fresh`], e.g. the observer that refreshes the estimate with a
+//! frame); without it a value that changed counts as new. Without a new sample for a
+//! configured time the rate falls to zero. A change is always divided by the time since the
+//! last new sample, so a load whose sensor stalled and then resumes gives the mean rate over
+//! the stall, never the whole change over the few ticks since the hold timed out. (Without
+//! the caller's flag, a load that really stayed constant and starts moving again gets a small
+//! rate for its first new sample, the exact one from the next: its repeated values cannot be
+//! told from a stall.) Its reaction
 //! on the body is not cancelled (the actuator cannot push the wheel without pushing the body):
 //! the body law treats it as a disturbance, so `ṡ = −c2·s − η·sat(s/φ)` holds exactly only
 //! without it. The output reports it separately.
@@ -145,11 +148,11 @@ pub struct TireLoadFeedback {
     /// difference between new samples).
     #[serde(default)]
     pub rate_filter_s: f64,
-    /// Longest time a repeated load counts as a held sample, s (≥ 0). After it the repeated
-    /// value counts as new (no change: the rate falls to zero), so a load that really stays
-    /// constant, or a sensor that stops, does not keep the last rate; the next change is
-    /// still divided by the time since the load last changed. 0: every tick is a new sample
-    /// (a load fresh on every tick, a repeated value a load that did not change).
+    /// Longest time without a new sample (see [`BsmcInput::tire_load_fresh`]) before the held
+    /// value counts as one, s (≥ 0): no change, so the rate falls to zero, and a sensor that
+    /// stops does not keep the last rate; the next real change is still divided by the time
+    /// since the last new sample. 0: every tick is a new sample (a load fresh on every tick,
+    /// a repeated value a load that did not change).
     #[serde(default)]
     pub sample_hold_max_s: f64,
 }
@@ -309,6 +312,10 @@ pub struct BsmcInput<const D: usize, const C: usize> {
     pub deflection_rate_mps: [f64; C],
     /// Dynamic tire load (total − static) per corner, N (for the constraint check only).
     pub dynamic_tire_load_n: [f64; C],
+    /// Whether `dynamic_tire_load_n` is a new sample this tick, when the caller knows (its
+    /// estimate is refreshed with a frame): the tire-load rate is then formed between new
+    /// samples exactly. `None`: a value that changed counts as new (see the module docs).
+    pub tire_load_fresh: Option<bool>,
 }
 
 impl<const D: usize, const C: usize> Default for BsmcInput<D, C> {
@@ -319,6 +326,7 @@ impl<const D: usize, const C: usize> Default for BsmcInput<D, C> {
             deflection_m: [0.0; C],
             deflection_rate_mps: [0.0; C],
             dynamic_tire_load_n: [0.0; C],
+            tire_load_fresh: None,
         }
     }
 }
@@ -333,6 +341,7 @@ impl BsmcInput<1, 1> {
             deflection_m: [o.deflection_m[FL]],
             deflection_rate_mps: [o.deflection_rate_mps[FL]],
             dynamic_tire_load_n: [o.tire_force_n[FL] - o.static_tire_force_n[FL]],
+            tire_load_fresh: None,
         }
     }
 }
@@ -351,6 +360,7 @@ impl BsmcInput<2, 2> {
                 o.tire_force_n[FL] - o.static_tire_force_n[FL],
                 o.tire_force_n[RL] - o.static_tire_force_n[RL],
             ],
+            tire_load_fresh: None,
         }
     }
 }
@@ -369,6 +379,7 @@ impl BsmcInput<3, 4> {
             deflection_m: o.deflection_m,
             deflection_rate_mps: o.deflection_rate_mps,
             dynamic_tire_load_n: dy,
+            tire_load_fresh: None,
         }
     }
 }
@@ -707,8 +718,11 @@ impl<const D: usize, const C: usize> Bsmc<D, C> {
             // no zero-rate ticks and the new one no spike of the whole change over one tick.
             // Held for longer than `sample_hold_max_s`, the value counts as new (a zero
             // change, which the filter takes after the time since its last sample).
-            let repeated = *load == state.prev_tire_load_n;
-            let held = repeated && state.tire_sample_age_s < f.sample_hold_max_s - 1e-12;
+            // A new sample: as the caller says, or else a value that changed.
+            let fresh = input
+                .tire_load_fresh
+                .unwrap_or(*load != state.prev_tire_load_n);
+            let held = !fresh && state.tire_sample_age_s < f.sample_hold_max_s - 1e-12;
             if !held {
                 let age = state.tire_sample_age_s;
                 let a = if f.rate_filter_s > 0.0 {
@@ -716,14 +730,14 @@ impl<const D: usize, const C: usize> Bsmc<D, C> {
                 } else {
                     0.0
                 };
-                // A change is divided by the time since the load last changed, not since
-                // the last time-out: after a stalled sensor resumes, the change since the
-                // stale value took the whole stall, and over it the quotient is the load's
-                // mean rate (never above its largest), where the time since the time-out (as
-                // little as one tick) or the last sample interval would make a rate spike.
-                // Without a stall the two times are the same. (A load that really stayed
-                // constant gets a small rate for its first change, the exact one from the
-                // next.)
+                // A change is divided by the time since the last new sample, not since the
+                // last time-out: after a stalled sensor resumes, the change since the stale
+                // value took the whole stall, and over it the quotient is the load's mean rate
+                // (never above its largest), where the time since the time-out (as little as
+                // one tick) or the last sample interval would make a rate spike. Without a
+                // stall the two times are the same. (Without `tire_load_fresh`, a load that
+                // really stayed constant gets a small rate for its first change, the exact one
+                // from the next: its repeated samples cannot be told from a stall.)
                 let span = state.tire_change_age_s;
                 for ((rate, now), prev) in state
                     .tire_load_rate
@@ -735,7 +749,7 @@ impl<const D: usize, const C: usize> Bsmc<D, C> {
                 }
                 state.prev_tire_load_n = *load;
                 state.tire_sample_age_s = 0.0;
-                if !repeated || f.sample_hold_max_s == 0.0 {
+                if fresh || f.sample_hold_max_s == 0.0 {
                     state.tire_change_age_s = 0.0;
                 }
             }

@@ -430,6 +430,49 @@ fn a_stalled_tire_load_that_resumes_gives_no_rate_kick() {
 }
 
 #[test]
+fn a_fresh_flag_gives_the_exact_rate_when_a_load_at_rest_starts_to_move() {
+    // The full car's load, sampled every 5 ticks (10 ms), stays exactly 0 for 0.2 s (a car at
+    // rest), then ramps at R. With the caller's fresh flag the first change is taken over the
+    // 10 ms since the previous sample: term κd·(1 − a)·R, a = e^(−10 ms / filter). Without it
+    // the repeated zeros cannot be told from a stall, and the change is spread over the 0.2 s.
+    let ctl = FullBsmc::full(full_config(), &common::seed001_full()).unwrap();
+    let f = ctl.config().tire_load_feedback.unwrap();
+    let (period, start, ramp) = (5_usize, 100_usize, 50_000.0);
+    let sample_s = period as f64 * DT;
+    #[allow(clippy::cast_precision_loss)]
+    let load = |k: usize| {
+        let held = k - k % period;
+        if held <= start {
+            0.0
+        } else {
+            ramp * (held - start) as f64 * DT
+        }
+    };
+    let first_change = start + period;
+    let run = |flag: bool| {
+        let mut st = ctl.new_state();
+        let mut term = 0.0;
+        for k in 0..=first_change {
+            let l = load(k);
+            let input = BsmcInput::<3, 4> {
+                dynamic_tire_load_n: [l; 4],
+                tire_load_fresh: flag.then_some(k % period == 0),
+                ..BsmcInput::default()
+            };
+            let out = ctl.step(&mut st, &input, DT);
+            term = out.tire_feedback_n[0] + f.load_gain * l;
+        }
+        term
+    };
+    let a = (-sample_s / f.rate_filter_s).exp();
+    let exact = -f.load_rate_gain_s * (1.0 - a) * ramp;
+    let (flagged, inferred) = (run(true), run(false));
+    println!("first change: flagged {flagged:.2} N, inferred {inferred:.2} N, exact {exact:.2} N");
+    assert_relative_eq!(flagged, exact, max_relative = 1e-9);
+    assert!(inferred.abs() < 0.2 * exact.abs(), "{inferred} vs {exact}");
+}
+
+#[test]
 fn a_gap_of_invalid_input_gives_no_rate_kick_when_the_load_returns() {
     // The full car's load sensor returns NaN for 50 ms (invalid input: zero force), then the
     // smooth load again. Across the gap the law saw no time pass, so without a restart the

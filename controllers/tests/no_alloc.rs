@@ -321,6 +321,7 @@ fn lqr_and_bsmc_steps_do_not_allocate() {
                 deflection_m: [0.03 * w],
                 deflection_rate_mps: [-0.2 * w],
                 dynamic_tire_load_n: [500.0 * w],
+                tire_load_fresh: None,
             };
             std::hint::black_box(qb.step(&mut qs, &q, 0.002));
             let h = BsmcInput {
@@ -329,6 +330,7 @@ fn lqr_and_bsmc_steps_do_not_allocate() {
                 deflection_m: [0.03 * w, -0.02 * w],
                 deflection_rate_mps: [-0.2 * w, 0.1 * w],
                 dynamic_tire_load_n: [500.0 * w, -300.0 * w],
+                tire_load_fresh: None,
             };
             std::hint::black_box(hb.step(&mut hs, &h, 0.002));
             let f = BsmcInput {
@@ -337,6 +339,7 @@ fn lqr_and_bsmc_steps_do_not_allocate() {
                 deflection_m: [0.03 * w, -0.02 * w, 0.01 * w, 0.0],
                 deflection_rate_mps: [-0.2 * w, 0.1 * w, 0.3 * w, -0.1 * w],
                 dynamic_tire_load_n: [500.0 * w, -300.0 * w, 200.0 * w, 0.0],
+                tire_load_fresh: None,
             };
             std::hint::black_box(fb.step(&mut fs, &f, 0.002));
         }

@@ -543,11 +543,32 @@ impl ControlLaw for BsmcAdapter {
         "BSMC"
     }
     fn step(&mut self, _t: f64, frames: &SensorFrames, dt: f64) -> Commands {
-        let o = self.obs.update(frames, &self.applied, dt);
+        self.obs.update(frames, &self.applied, dt);
+        let o = self.obs.outputs();
+        // The observer knows when its tire-load estimate is a new sample.
+        let fresh = Some(self.obs.tire_load_fresh());
         self.applied = match &mut self.law {
-            BsmcKind::Quarter(l, s) => l.step(s, &BsmcInput::quarter(o), dt).plant_forces_n(),
-            BsmcKind::Half(l, s) => l.step(s, &BsmcInput::half(o), dt).plant_forces_n(),
-            BsmcKind::Full(l, s) => l.step(s, &BsmcInput::full(o), dt).plant_forces_n(),
+            BsmcKind::Quarter(l, s) => {
+                let i = BsmcInput {
+                    tire_load_fresh: fresh,
+                    ..BsmcInput::quarter(o)
+                };
+                l.step(s, &i, dt).plant_forces_n()
+            }
+            BsmcKind::Half(l, s) => {
+                let i = BsmcInput {
+                    tire_load_fresh: fresh,
+                    ..BsmcInput::half(o)
+                };
+                l.step(s, &i, dt).plant_forces_n()
+            }
+            BsmcKind::Full(l, s) => {
+                let i = BsmcInput {
+                    tire_load_fresh: fresh,
+                    ..BsmcInput::full(o)
+                };
+                l.step(s, &i, dt).plant_forces_n()
+            }
         };
         Commands {
             force_n: self.applied,

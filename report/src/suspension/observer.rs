@@ -129,6 +129,8 @@ pub struct Observer {
     last_d: [f64; 4],
     d_rate: [f64; 4],
     ride_seen: bool,
+    /// The tire load was computed from a new HUB_ACCEL frame this tick.
+    tire_fresh: bool,
     out: Outputs,
 }
 
@@ -183,6 +185,7 @@ impl Observer {
             last_d: [0.0; 4],
             d_rate: [0.0; 4],
             ride_seen: false,
+            tire_fresh: false,
             out: Outputs {
                 corner_used: [true; 4],
                 ..Outputs::default()
@@ -252,7 +255,9 @@ impl Observer {
         // The tire load is computed when a HUB_ACCEL frame arrives (every 5 ms), from that
         // frame and this tick's deflection, rate and force, and held until the next one: a
         // held wheel acceleration mixed with fresh spring forces would be a different instant.
+        self.tire_fresh = false;
         if let (true, Some(AnyMessage::HubAccel(m))) = (frames.fresh[HUB], frames.latest[HUB]) {
+            self.tire_fresh = true;
             let hub = [
                 m.hub_accel_fl,
                 m.hub_accel_fr,
@@ -289,6 +294,13 @@ impl Observer {
     #[must_use]
     pub fn sums_axles(&self) -> bool {
         self.axle_sums
+    }
+
+    /// True when the latest update computed the tire load from a new HUB_ACCEL frame (it is
+    /// held between frames).
+    #[must_use]
+    pub fn tire_load_fresh(&self) -> bool {
+        self.tire_fresh
     }
 
     /// The latest estimate.
