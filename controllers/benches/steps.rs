@@ -132,12 +132,8 @@ fn mpc_full_car(c: &mut Criterion) {
     let (model, travel) =
         full_car_model(&common::seed001_full(), common::LOOP_PERIOD_S, &[]).unwrap();
     let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
-    // Front-left wheel 0.13 m below the body and closing fast, the body heaving up: the travel
-    // and force constraints are active, so the QP is solved.
-    let mut hard = [0.0; 14];
-    hard[plant::models::full::ZU[0]] = -0.13;
-    hard[plant::models::full::VZG] = 0.3;
-    hard[plant::models::full::VZU[0]] = -0.8;
+    // Constraints active, so the QP is solved.
+    let hard = common::full_car_hard_state();
     let next = &model.a * nalgebra::DVector::from_row_slice(&hard);
     let inp = MpcInput::from_slices(next.as_slice(), &[0.0; 3]).unwrap();
     // Baseline: the same tick with screening alone (clarabel on the screened rows, no polish).

@@ -955,10 +955,7 @@ fn a_certified_guess_answers_the_tick_when_clarabel_fails() {
             .unwrap();
     let mut cfg: MpcConfig = common::load_config("mpc_full_car.toml");
     cfg.solver.max_iter = 1;
-    let mut xp = vec![0.0; 14];
-    xp[plant::models::full::ZU[0]] = -0.13;
-    xp[plant::models::full::VZG] = 0.3;
-    xp[plant::models::full::VZU[0]] = -0.8;
+    let xp = common::full_car_hard_state();
     let up = [0.0; 4];
     let xm_prev = DVector::from_column_slice(&xp);
     let xm = &model.a * &xm_prev;
@@ -1013,10 +1010,7 @@ fn screened_steps_against_the_full_qp(cfg: &MpcConfig, tol: f64) -> f64 {
     // The benchmark's tick (front-left wheel 0.13 m below the body, closing fast), then
     // random states with travels near their bounds, fast wheels and forces already applied.
     let mut cases: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
-    let mut hard = vec![0.0; 14];
-    hard[plant::models::full::ZU[0]] = -0.13;
-    hard[plant::models::full::VZG] = 0.3;
-    hard[plant::models::full::VZU[0]] = -0.8;
+    let hard = common::full_car_hard_state().to_vec();
     cases.push((hard, vec![0.0; 4]));
     let mut rng = Rng(0x5eed_0002);
     for _ in 0..10 {

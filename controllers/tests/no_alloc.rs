@@ -244,11 +244,8 @@ fn full_car_mpc_ticks_allocate_only_inside_clarabel() {
             .unwrap();
     let cfg: MpcConfig = common::load_config("mpc_full_car.toml");
     assert!(cfg.solver.screening && cfg.solver.polish);
-    // The benchmark's tick: front-left wheel 0.13 m below the body and closing fast.
-    let mut prev = [0.0; 14];
-    prev[plant::models::full::ZU[0]] = -0.13;
-    prev[plant::models::full::VZG] = 0.3;
-    prev[plant::models::full::VZU[0]] = -0.8;
+    // The benchmark's tick.
+    let prev = common::full_car_hard_state();
     let next = &model.a * nalgebra::DVector::from_row_slice(&prev);
     let inp = MpcInput::from_slices(next.as_slice(), &[0.0; 3]).unwrap();
     // The file's settings (screening and polish) and screening alone: clarabel solves every

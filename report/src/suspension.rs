@@ -577,6 +577,55 @@ impl ControlLaw for BsmcAdapter {
     }
 }
 
+/// An MPC law file as the report reads it: the controllers' `MpcConfig` plus the adapter's
+/// own top-level keys.
+pub(crate) struct MpcLawFile {
+    /// `sample_time_s`: the MPC's own period (a whole number of loop periods, at least one);
+    /// Np steps of it are the prediction horizon. `None`: the loop period.
+    pub sample_time_s: Option<f64>,
+    /// `[observer]`: the bus-side observer's settings.
+    pub observer: ObserverConfig,
+    /// `extra_outputs`: tracked outputs added to the accelerations.
+    pub extra_outputs: Vec<ExtraOutput>,
+    /// The rest: the MPC itself.
+    pub mpc: MpcConfig,
+}
+
+fn sample_time_err(path: &Path) -> Error {
+    Error::Invalid {
+        path: path.to_path_buf(),
+        what: "sample_time_s must be a number >= the loop period".into(),
+    }
+}
+
+impl MpcLawFile {
+    pub(crate) fn load(path: &Path) -> Result<Self, Error> {
+        let mut t = read_table(path)?;
+        let sample_time_s = match t.remove("sample_time_s") {
+            None => None,
+            Some(toml::Value::Float(x)) if x.is_finite() => Some(x),
+            Some(_) => return Err(sample_time_err(path)),
+        };
+        let observer = match t.remove("observer") {
+            Some(toml::Value::Table(o)) => typed(o, path)?,
+            _ => ObserverConfig::default(),
+        };
+        let extra_outputs = match t.remove("extra_outputs") {
+            Some(v) => v.try_into().map_err(|source| Error::Parse {
+                path: path.to_path_buf(),
+                source,
+            })?,
+            None => Vec::new(),
+        };
+        Ok(Self {
+            sample_time_s,
+            observer,
+            extra_outputs,
+            mpc: typed(t, path)?,
+        })
+    }
+}
+
 /// Builds a suspension law for `scenario`'s vehicle from its configuration file.
 ///
 /// Names ([`law_names`]): `passive` (no file); `pid` (a PID loop file `pid_seed00N_loop.toml`:
@@ -662,36 +711,21 @@ pub fn build_law(
             }))
         }
         "mpc" => {
-            // An optional top-level `sample_time_s` (a whole number of loop periods) sets the
-            // MPC's own period: Np steps of it are the prediction horizon.
-            let mut t = read_table(path)?;
-            let ts = match t.remove("sample_time_s") {
+            let MpcLawFile {
+                sample_time_s,
+                observer: oc,
+                extra_outputs: extra,
+                mpc: c,
+            } = MpcLawFile::load(path)?;
+            let ts = match sample_time_s {
                 None => dt,
-                Some(toml::Value::Float(x)) if x.is_finite() && x >= dt => x,
-                Some(_) => {
-                    return Err(Error::Invalid {
-                        path: path.to_path_buf(),
-                        what: "sample_time_s must be a number >= the loop period".into(),
-                    });
-                }
+                Some(x) if x >= dt => x,
+                Some(_) => return Err(sample_time_err(path)),
             };
             #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let every = ((ts / dt).round() as usize).max(1);
             #[allow(clippy::cast_precision_loss)]
             let dt = every as f64 * dt;
-            let oc = match t.remove("observer") {
-                Some(toml::Value::Table(o)) => typed(o, path)?,
-                _ => ObserverConfig::default(),
-            };
-            // Optional `extra_outputs`: tracked outputs added to the accelerations.
-            let extra: Vec<ExtraOutput> = match t.remove("extra_outputs") {
-                Some(v) => v.try_into().map_err(|source| Error::Parse {
-                    path: path.to_path_buf(),
-                    source,
-                })?,
-                None => Vec::new(),
-            };
-            let c: MpcConfig = typed(t, path)?;
             let obs = Observer::new(v, oc).ok_or_else(|| vehicle_err("no suspension model"))?;
             let (model, travel, full) = match v {
                 VehicleParams::FullNonlinear(p) => {

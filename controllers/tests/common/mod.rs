@@ -18,6 +18,17 @@ use serde::de::DeserializeOwned;
 /// Controller period of the closed-loop tests and of the discrete models (500 Hz).
 pub const LOOP_PERIOD_S: f64 = 0.002;
 
+/// The full-car MPC's benchmark tick (seed 001's full car state): the front-left wheel 0.13 m
+/// below the body and closing fast, the body heaving up, so the travel and force constraints
+/// are active.
+pub fn full_car_hard_state() -> [f64; 14] {
+    let mut x = [0.0; 14];
+    x[plant::models::full::ZU[0]] = -0.13;
+    x[plant::models::full::VZG] = 0.3;
+    x[plant::models::full::VZU[0]] = -0.8;
+    x
+}
+
 fn repo_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }

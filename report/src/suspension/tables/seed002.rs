@@ -1,7 +1,6 @@
 //! Seed 002 Table 1: passive vs PID vs MPC on the quarter car.
 
 use super::*;
-use controllers::mpc::MpcConfig;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -30,12 +29,7 @@ const PID_FILE: &str = "pid_seed002_loop.toml";
 
 fn seed002_limits(c: &Configs) -> Result<Seed002Limits, Error> {
     let mp = c.controller(MPC_FILE);
-    // The MPC file as the law reads it: the keys the report's adapter takes first removed.
-    let mut t = read_table(&mp)?;
-    for key in ["sample_time_s", "observer", "extra_outputs"] {
-        t.remove(key);
-    }
-    let mpc: MpcConfig = typed(t, &mp)?;
+    let mpc = crate::suspension::MpcLawFile::load(&mp)?.mpc;
     let bound = |lo: &[f64], hi: &[f64], what: &str| -> Result<f64, Error> {
         match (lo, hi) {
             (&[l], &[h]) if h > 0.0 && l == -h => Ok(h),
