@@ -4,10 +4,25 @@
 //! the message's 16-bit data ID (low byte, then high byte) followed by every payload byte except
 //! the CRC byte. Data ID, CRC and counter positions come from `chassis.dbc`.
 //!
-//! The receiver side ([`E2eReceiver`]) checks CRC, counter (repeat, jump beyond
-//! `max_delta_counter`), frame age and message timeout, and debounces validity: a few bad
-//! frames in a row before the input is declared invalid, a few good ones before it is valid
-//! again. A frame that fails any check is never to be used, whatever the debounced state.
+//! The receiver side ([`E2eReceiver`]) checks length, age, CRC and counter (repeat, jump beyond
+//! `max_delta_counter`) of each frame and the message's timeout. The rules, as the top comment
+//! of `chassis.dbc` states them for any implementer:
+//!
+//! - A frame is accepted when its length is the DLC, it is at most `max_age` old, its CRC
+//!   matches and its counter is 1 to `max_delta_counter` ahead of the last accepted frame's
+//!   (the first frame after start or after a timeout: any counter).
+//! - **A rejected frame changes nothing** but the receiver's statistics: not the counter
+//!   reference, not the debounce. So after any sequence of rejected frames exactly the frames
+//!   that would have been accepted without them are accepted: a forged or late frame can
+//!   neither be used nor make a later forged frame usable.
+//! - The only resynchronisation is the timeout: no accepted frame for `timeout`, and the
+//!   reference is cleared, so the next frame that passes length, age and CRC is accepted
+//!   whatever its counter (a sender that restarted, or a stream that moved on).
+//! - Validity: valid after `good_to_valid` accepted frames since start or since the last
+//!   timeout; invalid when the message times out. Rejected frames only delay validity by
+//!   not being counted: a stream of corrupted frames in place of genuine ones is a missing
+//!   stream, and times out like one.
+//!
 //! Everything here is allocation-free and fixed-size.
 
 use crate::CodecError;
@@ -43,7 +58,8 @@ pub enum CounterStatus {
     },
     /// Same counter as before: a repeated (duplicated or stuck) frame. Rejected.
     Repeated,
-    /// A jump beyond `max_delta_counter`. Rejected; the receiver resynchronises on it.
+    /// A jump beyond `max_delta_counter` (a replay of an older frame looks the same). Rejected;
+    /// the reference stays on the last accepted frame.
     Jump {
         /// The counter difference seen.
         delta: u8,
@@ -110,10 +126,8 @@ pub struct E2eConfig {
     pub timeout_ns: u64,
     /// A frame older than this when processed is stale (ns).
     pub max_age_ns: u64,
-    /// Consecutive good frames needed to become valid.
+    /// Accepted frames needed (since start or the last timeout) to become valid.
     pub good_to_valid: u8,
-    /// Consecutive bad frames that make a valid input invalid.
-    pub bad_to_invalid: u8,
 }
 
 /// Invalid receiver tuning; names the parameter.
@@ -131,9 +145,6 @@ pub enum E2eConfigError {
     /// `good_to_valid` must be at least 1.
     #[error("good_to_valid must be at least 1")]
     GoodToValid,
-    /// `bad_to_invalid` must be at least 1.
-    #[error("bad_to_invalid must be at least 1")]
-    BadToInvalid,
     /// The message carries no CRC/counter.
     #[error("message has no E2E protection")]
     NotProtected,
@@ -141,7 +152,7 @@ pub enum E2eConfigError {
 
 impl E2eConfig {
     /// Defaults for a message: timeout after `timeout_cycles` cycle times, frames older than
-    /// two cycle times are stale, one lost frame tolerated, 3 good to recover, 2 bad to drop.
+    /// two cycle times are stale, one lost frame tolerated, 3 accepted frames to be valid.
     #[must_use]
     pub const fn for_message(def: &MessageDef, timeout_cycles: u32) -> Self {
         let cycle_ns = def.cycle_time_ms as u64 * 1_000_000;
@@ -150,7 +161,6 @@ impl E2eConfig {
             timeout_ns: cycle_ns * timeout_cycles as u64,
             max_age_ns: cycle_ns * 2,
             good_to_valid: 3,
-            bad_to_invalid: 2,
         }
     }
 
@@ -172,9 +182,6 @@ impl E2eConfig {
         }
         if self.good_to_valid == 0 {
             return Err(E2eConfigError::GoodToValid);
-        }
-        if self.bad_to_invalid == 0 {
-            return Err(E2eConfigError::BadToInvalid);
         }
         Ok(())
     }
@@ -267,12 +274,14 @@ pub struct E2eStats {
 }
 
 /// The receiving side of one message: counter tracking, timeout and debounced validity.
+///
+/// Only accepted frames and the passing of time change what it accepts next (see the module
+/// documentation); a rejected frame is counted in [`E2eStats`] and nothing else.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct E2eReceiver {
     last_counter: Option<u8>,
     last_good_ns: Option<u64>,
     good_run: u8,
-    bad_run: u8,
     valid: bool,
     timed_out: bool,
     /// What this receiver has seen so far.
@@ -287,7 +296,6 @@ impl E2eReceiver {
             last_counter: None,
             last_good_ns: None,
             good_run: 0,
-            bad_run: 0,
             valid: false,
             timed_out: false,
             stats: E2eStats {
@@ -325,31 +333,22 @@ impl E2eReceiver {
                 }
                 self.last_good_ns = Some(rx_ns);
                 self.timed_out = false;
-                self.bad_run = 0;
                 self.good_run = self.good_run.saturating_add(1);
                 if self.good_run >= cfg.good_to_valid {
                     self.valid = true;
                 }
             }
-            bad => {
-                match bad {
-                    Verdict::CrcError { .. } => self.stats.crc_errors += 1,
-                    Verdict::Counter(CounterStatus::Repeated) => self.stats.repeated += 1,
-                    Verdict::Counter(_) => self.stats.jumps += 1,
-                    Verdict::Stale => self.stats.stale += 1,
-                    Verdict::WrongLength => self.stats.wrong_length += 1,
-                    Verdict::Ok(_) => {}
-                }
-                self.good_run = 0;
-                self.bad_run = self.bad_run.saturating_add(1);
-                if self.bad_run >= cfg.bad_to_invalid {
-                    self.valid = false;
-                }
-            }
+            // A rejected frame is counted, and changes nothing else.
+            Verdict::CrcError { .. } => self.stats.crc_errors += 1,
+            Verdict::Counter(CounterStatus::Repeated) => self.stats.repeated += 1,
+            Verdict::Counter(_) => self.stats.jumps += 1,
+            Verdict::Stale => self.stats.stale += 1,
+            Verdict::WrongLength => self.stats.wrong_length += 1,
         }
         verdict
     }
 
+    /// The verdict on one frame; only an accepted frame moves the counter reference.
     fn classify(
         &mut self,
         def: &MessageDef,
@@ -377,21 +376,18 @@ impl E2eReceiver {
             e2e.counter_modulus(),
             cfg.max_delta_counter,
         );
-        match status {
-            CounterStatus::Repeated => Verdict::Counter(status),
-            CounterStatus::Jump { .. } => {
-                // Resynchronise: the next frame is judged against this one.
-                self.last_counter = Some(counter);
-                Verdict::Counter(status)
-            }
-            _ => {
-                self.last_counter = Some(counter);
-                Verdict::Ok(status)
-            }
+        if status.accepted() {
+            self.last_counter = Some(counter);
+            Verdict::Ok(status)
+        } else {
+            // Repeated or jumped (or replayed): the reference stays where it is. Resynchronising
+            // on such a frame would let the next forged frame in (it would then look like +1).
+            Verdict::Counter(status)
         }
     }
 
-    /// Applies the timeout at `now_ns`; returns the debounced validity.
+    /// Applies the timeout at `now_ns`; returns the debounced validity. A timeout clears the
+    /// counter reference: the documented (and only) resynchronisation.
     pub fn poll(&mut self, cfg: &E2eConfig, now_ns: u64) -> bool {
         let expired = match self.last_good_ns {
             Some(t) => now_ns.saturating_sub(t) > cfg.timeout_ns,

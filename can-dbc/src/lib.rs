@@ -19,6 +19,17 @@ pub use signal::{ByteOrder, E2eDef, Message, MessageDef, Payload, SignalDef};
 /// The DBC text the code was generated from, for tools that want to hand it to other programs.
 pub const DBC_TEXT: &str = include_str!("../chassis.dbc");
 
+/// The DBC's network comment (its first `CM_ "…";`): what the bus is and its complete E2E
+/// profile, the specification an independent implementer works from.
+#[must_use]
+pub fn bus_comment() -> &'static str {
+    DBC_TEXT
+        .lines()
+        .find_map(|l| l.strip_prefix("CM_ \""))
+        .and_then(|l| l.strip_suffix("\";"))
+        .unwrap_or("")
+}
+
 /// Typed messages generated from `chassis.dbc`.
 #[allow(missing_docs, clippy::all, clippy::pedantic)]
 pub mod messages {

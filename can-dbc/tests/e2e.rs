@@ -107,13 +107,31 @@ fn receiver_verdicts_are_exact() {
         check(&mut rx, f[4].as_slice(), t),
         Verdict::Ok(CounterStatus::Ok { lost: 1 })
     );
-    // A jump of 4 (4 -> 8) is rejected, and the receiver resynchronises on it.
+    // A jump of 4 (4 -> 8) is rejected, and the reference stays on 4: 9 is a jump too, and
+    // the next genuine frame (5) is accepted.
     assert_eq!(
         check(&mut rx, f[8].as_slice(), t),
         Verdict::Counter(CounterStatus::Jump { delta: 4 })
     );
     assert_eq!(
         check(&mut rx, f[9].as_slice(), t),
+        Verdict::Counter(CounterStatus::Jump { delta: 5 })
+    );
+    // A replay of an older frame (3, behind 4) is a jump of 15.
+    assert_eq!(
+        check(&mut rx, f[3].as_slice(), t),
+        Verdict::Counter(CounterStatus::Jump { delta: 15 })
+    );
+    assert_eq!(
+        check(&mut rx, f[5].as_slice(), t),
+        Verdict::Ok(CounterStatus::Ok { lost: 0 })
+    );
+    assert_eq!(
+        check(&mut rx, f[9].as_slice(), t),
+        Verdict::Counter(CounterStatus::Jump { delta: 4 })
+    );
+    assert_eq!(
+        check(&mut rx, f[6].as_slice(), t),
         Verdict::Ok(CounterStatus::Ok { lost: 0 })
     );
 
@@ -128,9 +146,9 @@ fn receiver_verdicts_are_exact() {
         check(&mut rx, bad.as_slice(), t),
         Verdict::CrcError { received, computed }
     );
-    // The corrupted frame did not advance the counter: the genuine frame 10 is fine.
+    // The corrupted frame did not advance the counter: the genuine frame 7 is fine.
     assert_eq!(
-        check(&mut rx, f[10].as_slice(), t),
+        check(&mut rx, f[7].as_slice(), t),
         Verdict::Ok(CounterStatus::Ok { lost: 0 })
     );
 
@@ -145,10 +163,10 @@ fn receiver_verdicts_are_exact() {
         Verdict::Stale
     );
 
-    assert_eq!(rx.stats.ok, 6); // frames 0, 1, 2, 4, 9, 10
+    assert_eq!(rx.stats.ok, 7); // frames 0, 1, 2, 4, 5, 6, 7
     assert_eq!(rx.stats.lost, 1);
     assert_eq!(rx.stats.repeated, 1);
-    assert_eq!(rx.stats.jumps, 1);
+    assert_eq!(rx.stats.jumps, 4);
     assert_eq!(rx.stats.crc_errors, 1);
     assert_eq!(rx.stats.wrong_length, 1);
     assert_eq!(rx.stats.stale, 1);
@@ -185,29 +203,49 @@ fn timeout_is_detected_one_tick_after_the_limit_and_resets_the_counter() {
 }
 
 #[test]
-fn validity_is_debounced_both_ways() {
-    let cfg = E2eConfig::for_message(&BODY_IMU, 5);
+fn validity_follows_accepted_frames_and_the_timeout_only() {
+    let cfg = E2eConfig::for_message(&BODY_IMU, 5); // timeout 10 ms
     let f = frames(16);
     let mut rx = E2eReceiver::new();
     let mut bad = f[3];
     bad.data[5] ^= 1;
-    let seq: [(&[u8], bool); 9] = [
-        (f[0].as_slice(), false),
-        (f[1].as_slice(), false),
-        (f[2].as_slice(), true),
-        (bad.as_slice(), true), // one bad frame: still valid (its data is not used)
-        (f[3].as_slice(), true),
-        (bad.as_slice(), true),
-        (bad.as_slice(), false), // two in a row: invalid
-        (f[4].as_slice(), false),
-        (f[5].as_slice(), false),
+    let ms = |k: u64| k * 2 * MS;
+    // (frame, time, valid after it): rejected frames neither invalidate nor reset the count.
+    let seq: [(&[u8], u64, bool); 9] = [
+        (f[0].as_slice(), ms(0), false),
+        (bad.as_slice(), ms(0), false),
+        (f[1].as_slice(), ms(1), false),
+        (bad.as_slice(), ms(1), false),
+        (f[2].as_slice(), ms(2), true), // third accepted frame
+        (bad.as_slice(), ms(2), true),
+        (bad.as_slice(), ms(2), true),
+        (f[2].as_slice(), ms(2), true), // repeated: rejected, still valid
+        (f[3].as_slice(), ms(3), true),
     ];
-    for (k, (p, valid)) in seq.iter().enumerate() {
-        rx.check(&BODY_IMU, &cfg, p, 0, 0);
+    for (k, (p, t, valid)) in seq.iter().enumerate() {
+        rx.check(&BODY_IMU, &cfg, p, *t, *t);
         assert_eq!(rx.is_valid(), *valid, "after frame {k}");
     }
-    rx.check(&BODY_IMU, &cfg, f[6].as_slice(), 0, 0);
-    assert!(rx.is_valid(), "third good frame in a row recovers");
+    // Only corrupted frames from now on: the input is invalid once it times out, 10 ms after
+    // the last accepted frame, not before.
+    let last = ms(3);
+    for k in 1..=5 {
+        let t = last + ms(k);
+        rx.check(&BODY_IMU, &cfg, bad.as_slice(), t, t);
+        assert!(
+            rx.is_valid(),
+            "{k} cycles of corrupted frames, within the timeout"
+        );
+    }
+    let t = last + 10 * MS + 1;
+    rx.check(&BODY_IMU, &cfg, bad.as_slice(), t, t);
+    assert!(!rx.is_valid() && rx.is_timed_out());
+    // After the timeout: three accepted frames again (any counter to start).
+    for (k, p) in f[9..12].iter().enumerate() {
+        let t = t + ms(k as u64);
+        assert!(rx.check(&BODY_IMU, &cfg, p.as_slice(), t, t).accepted());
+        assert_eq!(rx.is_valid(), k == 2, "after frame {k} past the timeout");
+    }
 }
 
 #[test]
@@ -242,7 +280,6 @@ fn config_validation_names_the_parameter() {
     assert_eq!(e(|c| c.timeout_ns = MS), E2eConfigError::Timeout);
     assert_eq!(e(|c| c.max_age_ns = 0), E2eConfigError::MaxAge);
     assert_eq!(e(|c| c.good_to_valid = 0), E2eConfigError::GoodToValid);
-    assert_eq!(e(|c| c.bad_to_invalid = 0), E2eConfigError::BadToInvalid);
 }
 
 #[test]

@@ -273,8 +273,9 @@ struct RawTimeouts {
     max_delta_counter: u8,
     #[serde(default = "default_good")]
     good_to_valid: u8,
-    #[serde(default = "default_bad")]
-    bad_to_invalid: u8,
+    /// Removed: kept only to name it in the error (rejected frames no longer invalidate).
+    #[serde(default)]
+    bad_to_invalid: Option<toml::Value>,
     #[serde(default)]
     max_age_ms: Option<f64>,
 }
@@ -286,7 +287,7 @@ impl Default for RawTimeouts {
             per_message: BTreeMap::new(),
             max_delta_counter: default_max_delta(),
             good_to_valid: default_good(),
-            bad_to_invalid: default_bad(),
+            bad_to_invalid: None,
             max_age_ms: None,
         }
     }
@@ -300,9 +301,6 @@ fn default_max_delta() -> u8 {
 }
 fn default_good() -> u8 {
     3
-}
-fn default_bad() -> u8 {
-    2
 }
 
 #[derive(Debug, Deserialize)]
@@ -1379,11 +1377,13 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
             "1..=100 frames",
         ));
     }
-    if !(1..=100).contains(&t.bad_to_invalid) {
-        return Err(invalid(
+    if t.bad_to_invalid.is_some() {
+        return Err(rule(
             "timeouts.bad_to_invalid",
-            f64::from(t.bad_to_invalid),
-            "1..=100 frames",
+            "no longer exists: a rejected frame never makes an input invalid (nor changes what \
+             is accepted next); an input is invalid once no frame was accepted for \
+             timeouts.cycles cycle times. Remove the key"
+                .into(),
         ));
     }
     let max_age_ms = match t.max_age_ms {
@@ -1413,7 +1413,6 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
             // A frame waits up to one loop period in the socket before the tick reads it.
             max_age_ns: max_age_ms.map_or(2 * cycle_ns + period_ns, ms_to_ns),
             good_to_valid: t.good_to_valid,
-            bad_to_invalid: t.bad_to_invalid,
         };
         c.validate(def).map_err(|e| ConfigError::Rule {
             path: shown.into(),
@@ -1456,26 +1455,32 @@ fn validate(raw: RawConfig, source: &Path, shown: &str, dir: &Path) -> Result<Co
             "16..=1048576 ticks",
         ));
     }
-    let record_file = tel.record_file.map(|p| dir.join(p));
-    if let Some(p) = &record_file {
-        let parent = p.parent().filter(|d| !d.as_os_str().is_empty());
-        if parent.is_some_and(|d| !d.is_dir()) {
-            return Err(rule(
-                "telemetry.record_file",
-                format!("directory of {} does not exist", p.display()),
-            ));
+    let record_file = match tel.record_file {
+        Some(p) => {
+            let p = dir.join(p);
+            if let Some(problem) = output_path_problem(&p, OutputKind::RecordFile) {
+                return Err(rule("telemetry.record_file", problem));
+            }
+            Some(p)
         }
-    }
-    let status_socket = tel.status_socket.map(|p| dir.join(p));
-    if let Some(p) = &status_socket {
-        // (Its directory may be made at start, e.g. by systemd's RuntimeDirectory.)
-        if p.as_os_str().len() >= 108 {
-            return Err(rule(
-                "telemetry.status_socket",
-                "path longer than the 107 bytes a Unix socket address holds".into(),
-            ));
+        None => None,
+    };
+    let status_socket = match tel.status_socket {
+        Some(p) => {
+            let p = dir.join(p);
+            if let Some(problem) = output_path_problem(&p, OutputKind::StatusSocket) {
+                return Err(rule("telemetry.status_socket", problem));
+            }
+            if p.as_os_str().len() >= 108 {
+                return Err(rule(
+                    "telemetry.status_socket",
+                    "path longer than the 107 bytes a Unix socket address holds".into(),
+                ));
+            }
+            Some(p)
         }
-    }
+        None => None,
+    };
 
     Ok(Config {
         source: source.to_path_buf(),
@@ -1842,7 +1847,7 @@ impl fmt::Display for Plan<'_> {
         )?;
         writeln!(
             f,
-            "receive (E2E: timeout / max age / good->valid / bad->invalid):"
+            "receive (E2E: timeout / max age / accepted frames to be valid):"
         )?;
         for input in Input::ALL {
             let d = input.def();
@@ -1851,12 +1856,11 @@ impl fmt::Display for Plan<'_> {
             let (to, age) = (e.timeout_ns as f64 / 1e6, e.max_age_ns as f64 / 1e6);
             writeln!(
                 f,
-                "  {:<16} {:#05x} every {:>2} ms  {to:.1} / {age:.1} ms / {} / {}{}",
+                "  {:<16} {:#05x} every {:>2} ms  {to:.1} / {age:.1} ms / {}{}",
                 d.name,
                 d.id,
                 d.cycle_time_ms,
                 e.good_to_valid,
-                e.bad_to_invalid,
                 if c.supervisor.required.contains(input) {
                     "  required"
                 } else {
@@ -1897,4 +1901,68 @@ impl fmt::Display for Plan<'_> {
             busload::BUDGET * 100.0
         )
     }
+}
+
+/// What the daemon makes at a configured path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum OutputKind {
+    /// The tick recording: a file in an existing directory.
+    RecordFile,
+    /// The status socket: its directory is made at start if missing.
+    StatusSocket,
+}
+
+/// Why the daemon could not make its file at `path`, checked before anything starts (so
+/// `check-config` catches it too); `None` when it can.
+fn output_path_problem(path: &Path, kind: OutputKind) -> Option<String> {
+    use nix::unistd::{AccessFlags, access};
+    use std::os::unix::ffi::OsStrExt as _;
+    let shown = path.display();
+    if path.as_os_str().as_bytes().contains(&0) {
+        return Some("the path contains a NUL byte".into());
+    }
+    if path.file_name().is_none() || path.as_os_str().as_bytes().ends_with(b"/") {
+        return Some(format!("{shown} names a directory, not a file"));
+    }
+    if let Ok(m) = std::fs::symlink_metadata(path) {
+        if m.is_dir() {
+            return Some(format!("{shown} is a directory"));
+        }
+        let is_socket = std::os::unix::fs::FileTypeExt::is_socket(&m.file_type());
+        if kind == OutputKind::StatusSocket && !is_socket {
+            return Some(format!("{shown} exists and is not a socket"));
+        }
+        if kind == OutputKind::RecordFile && access(path, AccessFlags::W_OK).is_err() {
+            return Some(format!("{shown} is not writable"));
+        }
+    }
+    let parent = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let mut existing = parent;
+    while !existing.exists() {
+        if kind == OutputKind::RecordFile {
+            return Some(format!("directory {} does not exist", parent.display()));
+        }
+        match existing.parent() {
+            Some(up) if !up.as_os_str().is_empty() => existing = up,
+            _ => existing = Path::new("."),
+        }
+    }
+    if !existing.is_dir() {
+        return Some(format!("{} is not a directory", existing.display()));
+    }
+    if access(existing, AccessFlags::W_OK | AccessFlags::X_OK).is_err() {
+        return Some(if existing == parent {
+            format!("directory {} is not writable", parent.display())
+        } else {
+            format!(
+                "directory {} does not exist and cannot be made ({} is not writable)",
+                parent.display(),
+                existing.display()
+            )
+        });
+    }
+    None
 }

@@ -4,7 +4,7 @@
 
 use std::io::Write as _;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -20,11 +20,21 @@ use crate::rt::{LoopIo, RingSink, RtReport, apply_realtime, run_loop};
 use crate::status::{StaticInfo, StatusDoc};
 use crate::telemetry::{Event, Faults, Reason, Shared, Snapshot, TickRecord};
 
+/// The signals that stop the daemon with the safe command set. SIGHUP and SIGQUIT too: their
+/// default actions would end the process with the actuators still commanded.
+pub const STOP_SIGNALS: [i32; 4] = [
+    signal_hook::consts::SIGTERM,
+    signal_hook::consts::SIGINT,
+    signal_hook::consts::SIGHUP,
+    signal_hook::consts::SIGQUIT,
+];
+
 /// Asks a running daemon to stop (the safe command set, then exit). Clones share the request.
 #[derive(Debug, Clone, Default)]
 pub struct Shutdown {
     flag: Arc<AtomicBool>,
-    signals: bool,
+    /// The signal that asked, 0 for none.
+    signal: Arc<AtomicUsize>,
 }
 
 impl Shutdown {
@@ -34,14 +44,34 @@ impl Shutdown {
         Self::default()
     }
 
-    /// Also listens for SIGTERM and SIGINT: the first one triggers the shutdown, a second
-    /// exits the process at once.
-    #[must_use]
-    pub fn with_signals() -> Self {
-        Self {
-            flag: Arc::default(),
-            signals: true,
+    /// Also listens for the [`STOP_SIGNALS`], from this call on: the first one triggers the
+    /// shutdown, a later one exits the process at once ([`SECOND_SIGNAL_EXIT`]).
+    ///
+    /// The handlers set the flag the control loop itself polls, so the safe command set goes
+    /// out whatever the rest of the daemon is doing — even if it failed to start.
+    ///
+    /// # Errors
+    /// A handler cannot be installed.
+    pub fn with_signals() -> std::io::Result<Self> {
+        let this = Self::default();
+        for sig in STOP_SIGNALS {
+            // Runs before the flag below is set: only a signal after the first one exits.
+            let requested = Arc::clone(&this.flag);
+            #[allow(unsafe_code)]
+            // SAFETY: the action only loads an atomic, and calls write(2) and _exit(2), which
+            // are async-signal-safe; it allocates nothing and takes no lock.
+            unsafe {
+                signal_hook::low_level::register(sig, move || {
+                    if requested.load(Ordering::SeqCst) {
+                        exit_at_once();
+                    }
+                })?;
+            }
+            #[allow(clippy::cast_sign_loss)]
+            signal_hook::flag::register_usize(sig, Arc::clone(&this.signal), sig as usize)?;
+            signal_hook::flag::register(sig, Arc::clone(&this.flag))?;
         }
+        Ok(this)
     }
 
     /// Requests the shutdown sequence.
@@ -53,6 +83,14 @@ impl Shutdown {
     #[must_use]
     pub fn is_triggered(&self) -> bool {
         self.flag.load(Ordering::Acquire)
+    }
+
+    /// The name of the signal that requested the shutdown, if one did.
+    #[must_use]
+    pub fn signal_name(&self) -> Option<&'static str> {
+        #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+        let sig = self.signal.load(Ordering::Acquire) as i32;
+        (sig != 0).then(|| signal_hook::low_level::signal_name(sig).unwrap_or("a signal"))
     }
 }
 
@@ -92,9 +130,11 @@ pub fn run(config: Config, shutdown: Shutdown) -> Result<Summary, Error> {
 
 /// [`run`] with any transport and clock (the tests' in-memory transport, a manual clock).
 ///
+/// Everything that can fail at start (the status socket, the recording file, the threads) is
+/// set up before the control loop starts: a failure returns before anything is sent.
+///
 /// # Errors
 /// As [`run`].
-#[allow(clippy::too_many_lines)]
 pub fn run_with<T, C>(
     config: Config,
     transport: T,
@@ -106,9 +146,22 @@ where
     C: Clock + 'static,
 {
     let mut engine = Engine::new(&config)?;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(Error::Runtime)?;
+    let status = match &config.telemetry.status_socket {
+        Some(path) => Some(bind_status(path, &runtime)?),
+        None => None,
+    };
+    let record = match &config.telemetry.record_file {
+        Some(path) => Some(create_record(path)?),
+        None => None,
+    };
+
     let (ev_tx, ev_rx) = rtrb::RingBuffer::<Event>::new(4096);
     let (snap_tx, snap_rx) = rtrb::RingBuffer::<Snapshot>::new(4);
-    let (rec_tx, rec_rx) = match &config.telemetry.record_file {
+    let (rec_tx, rec_rx) = match &record {
         Some(_) => {
             let (p, c) = rtrb::RingBuffer::<TickRecord>::new(config.telemetry.record_capacity);
             (Some(p), Some(c))
@@ -126,6 +179,10 @@ where
         shared: Arc::clone(&shared),
         stop: Arc::clone(&shutdown.flag),
         sync_timeout_ns: config.timing.sync_timeout_ns,
+    };
+    let recorder = match (rec_rx, record) {
+        (Some(c), Some((file, path))) => Some(start_recorder(c, file, path, Arc::clone(&shared))?),
+        _ => None,
     };
     let rt_cfg = config.timing.realtime;
     let mode = config.timing.clock;
@@ -151,8 +208,15 @@ where
                 engine.mode(),
                 engine.faults(),
             )
-        })
-        .map_err(Error::Thread)?;
+        });
+    let rt_thread = match rt_thread {
+        Ok(t) => t,
+        Err(e) => {
+            // The recorder thread ends once it sees the loop finished.
+            shared.finished.store(true, Ordering::Release);
+            return Err(Error::Thread(e));
+        }
+    };
     let report = report_rx.recv().unwrap_or_default();
     let problems = report.problems();
     if problems.is_empty() {
@@ -172,29 +236,27 @@ where
         );
     }
 
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(Error::Runtime)?;
     let info = StaticInfo {
         interface: config.can.interface.clone(),
         rate_hz: config.timing.rate_hz,
         clock: config.timing.clock.label(),
         realtime_problems: problems,
     };
-    let result = runtime.block_on(supervise(
+    runtime.block_on(supervise(
         &config,
         info,
         shared,
-        shutdown.clone(),
-        ev_rx,
-        snap_rx,
-        rec_rx,
+        &shutdown,
+        Channels {
+            events: ev_rx,
+            snapshots: snap_rx,
+        },
+        status,
+        recorder,
     ));
     let (ticks, overruns, mode, faults) = rt_thread
         .join()
         .map_err(|_| Error::Internal("the loop thread panicked"))?;
-    result?;
     tracing::info!(ticks, overruns, mode = mode.label(), "stopped");
     Ok(Summary {
         ticks,
@@ -204,45 +266,83 @@ where
     })
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What the loop thread hands to the supervising side.
+struct Channels {
+    events: rtrb::Consumer<Event>,
+    snapshots: rtrb::Consumer<Snapshot>,
+}
+
+/// Binds the status socket, making its directory if it is missing (as systemd's
+/// `RuntimeDirectory=` would).
+fn bind_status(
+    path: &std::path::Path,
+    runtime: &tokio::runtime::Runtime,
+) -> Result<tokio::net::UnixListener, Error> {
+    let err = |source| Error::Status {
+        path: path.to_path_buf(),
+        source,
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(err)?;
+    }
+    // A socket left by an earlier run; anything else at that path is not ours to remove.
+    if std::fs::symlink_metadata(path)
+        .is_ok_and(|m| std::os::unix::fs::FileTypeExt::is_socket(&m.file_type()))
+    {
+        let _ = std::fs::remove_file(path);
+    }
+    let listener = std::os::unix::net::UnixListener::bind(path).map_err(err)?;
+    listener.set_nonblocking(true).map_err(err)?;
+    let _guard = runtime.enter();
+    let listener = tokio::net::UnixListener::from_std(listener).map_err(err)?;
+    tracing::info!(path = %path.display(), "status endpoint listening");
+    Ok(listener)
+}
+
+/// Creates (truncates) the tick recording file.
+fn create_record(path: &std::path::Path) -> Result<(std::fs::File, PathBuf), Error> {
+    let file = std::fs::File::create(path).map_err(|source| Error::Record {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok((file, path.to_path_buf()))
+}
+
+/// The supervising side, on tokio: logs the loop's events, serves the status socket, talks to
+/// systemd, until the loop has finished. Nothing here can stop the loop from ending safely:
+/// the stop signals set the loop's own flag.
 async fn supervise(
     config: &Config,
     info: StaticInfo,
     shared: Arc<Shared>,
-    shutdown: Shutdown,
-    mut events: rtrb::Consumer<Event>,
-    mut snapshots: rtrb::Consumer<Snapshot>,
-    records: Option<rtrb::Consumer<TickRecord>>,
-) -> Result<(), Error> {
+    shutdown: &Shutdown,
+    mut channels: Channels,
+    status: Option<tokio::net::UnixListener>,
+    recorder: Option<std::thread::JoinHandle<()>>,
+) {
     let latest: Arc<Mutex<Option<Snapshot>>> = Arc::new(Mutex::new(None));
-
-    if shutdown.signals {
-        tokio::spawn(signals(shutdown.clone()));
-    }
-    let status_task = match &config.telemetry.status_socket {
-        Some(path) => Some(tokio::spawn(status_server(
-            path.clone(),
-            Arc::clone(&latest),
-            info,
-        )?)),
-        None => None,
-    };
-    let recorder = match (records, &config.telemetry.record_file) {
-        (Some(c), Some(path)) => Some(start_recorder(c, path.clone(), Arc::clone(&shared))?),
-        _ => None,
-    };
+    let status_task = status.map(|l| tokio::spawn(status_server(l, Arc::clone(&latest), info)));
     tokio::spawn(notify(Arc::clone(&shared)));
 
     let iface = config.can.interface.clone();
     let mut log = EventLog::default();
+    let mut stopping = false;
     let mut tick = tokio::time::interval(Duration::from_millis(10));
     loop {
         tick.tick().await;
-        while let Ok(e) = events.pop() {
+        if !stopping && shutdown.is_triggered() {
+            stopping = true;
+            tracing::info!(
+                signal = shutdown.signal_name().unwrap_or("none"),
+                "stopping: sending the safe command set"
+            );
+            let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
+        }
+        while let Ok(e) = channels.events.pop() {
             log.log(&e, &iface);
         }
         let mut last = None;
-        while let Ok(s) = snapshots.pop() {
+        while let Ok(s) = channels.snapshots.pop() {
             last = Some(s);
         }
         if let Some(s) = last
@@ -254,7 +354,7 @@ async fn supervise(
             break;
         }
     }
-    while let Ok(e) = events.pop() {
+    while let Ok(e) = channels.events.pop() {
         log.log(&e, &iface);
     }
     log.flush();
@@ -269,69 +369,21 @@ async fn supervise(
     if let Some(p) = &config.telemetry.status_socket {
         let _ = std::fs::remove_file(p);
     }
-    Ok(())
 }
 
-async fn signals(shutdown: Shutdown) {
-    use tokio::signal::unix::{SignalKind, signal};
-    let (Ok(mut term), Ok(mut int)) = (
-        signal(SignalKind::terminate()),
-        signal(SignalKind::interrupt()),
-    ) else {
-        tracing::error!("cannot install the SIGTERM/SIGINT handlers");
-        return;
-    };
-    let mut seen = 0;
-    loop {
-        let name = tokio::select! {
-            _ = term.recv() => "SIGTERM",
-            _ = int.recv() => "SIGINT",
-        };
-        seen += 1;
-        if seen == 1 {
-            // From now on the next SIGTERM/SIGINT ends the process from the signal handler
-            // itself: the shutdown sequence may be held up (a stuck recording file, a full log
-            // pipe) with this runtime blocked, and the second signal must still work.
-            exit_on_next_signal();
-            tracing::info!(signal = name, "stopping: sending the safe command set");
-            let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
-            shutdown.trigger();
-        } else {
-            // A second signal that reached this task before the handler was replaced.
-            tracing::warn!(signal = name, "second signal: exiting at once");
-            std::process::exit(SECOND_SIGNAL_EXIT);
-        }
-    }
-}
-
-/// Exit status after a second SIGTERM/SIGINT.
+/// Exit status after a second stop signal.
 pub const SECOND_SIGNAL_EXIT: i32 = 130;
 
-extern "C" fn exit_at_once(_signal: libc::c_int) {
+/// Ends the process from a signal handler: the shutdown may be held up (a stuck recording file,
+/// a full log pipe) and a second signal must still work.
+fn exit_at_once() {
     const MSG: &[u8] = b"chassisd: second signal: exiting at once\n";
     #[allow(unsafe_code)]
-    // SAFETY: write(2) and _exit(2) are async-signal-safe; MSG is a static buffer.
+    // SAFETY: write(2) is async-signal-safe; MSG is a static buffer.
     unsafe {
         let _ = libc::write(2, MSG.as_ptr().cast(), MSG.len());
-        libc::_exit(SECOND_SIGNAL_EXIT);
     }
-}
-
-/// Replaces the SIGTERM and SIGINT handlers by one that exits at once.
-fn exit_on_next_signal() {
-    use nix::sys::signal::{SaFlags, SigAction, SigHandler, SigSet, Signal, sigaction};
-    let action = SigAction::new(
-        SigHandler::Handler(exit_at_once),
-        SaFlags::empty(),
-        SigSet::empty(),
-    );
-    for sig in [Signal::SIGTERM, Signal::SIGINT] {
-        #[allow(unsafe_code)]
-        // SAFETY: the handler only calls async-signal-safe functions (see `exit_at_once`).
-        if let Err(e) = unsafe { sigaction(sig, &action) } {
-            tracing::warn!("cannot install the second-signal handler for {sig}: {e}");
-        }
-    }
+    signal_hook::low_level::exit(SECOND_SIGNAL_EXIT);
 }
 
 /// `READY=1` once the socket is open and the required inputs have been valid; `WATCHDOG=1`
@@ -379,44 +431,33 @@ async fn notify(shared: Arc<Shared>) {
     }
 }
 
-fn status_server(
-    path: PathBuf,
+async fn status_server(
+    listener: tokio::net::UnixListener,
     latest: Arc<Mutex<Option<Snapshot>>>,
     info: StaticInfo,
-) -> Result<impl std::future::Future<Output = ()>, Error> {
-    let _ = std::fs::remove_file(&path);
-    let listener = tokio::net::UnixListener::bind(&path).map_err(|source| Error::Status {
-        path: path.clone(),
-        source,
-    })?;
-    tracing::info!(path = %path.display(), "status endpoint listening");
-    Ok(async move {
-        loop {
-            let Ok((mut stream, _)) = listener.accept().await else {
-                continue;
-            };
-            let snap = latest.lock().ok().and_then(|l| *l);
-            let body = match snap {
-                Some(s) => serde_json::to_vec(&StatusDoc::new(&s, &info)).unwrap_or_default(),
-                None => b"{}".to_vec(),
-            };
-            tokio::spawn(async move {
-                let _ = stream.write_all(&body).await;
-                let _ = stream.shutdown().await;
-            });
-        }
-    })
+) {
+    loop {
+        let Ok((mut stream, _)) = listener.accept().await else {
+            continue;
+        };
+        let snap = latest.lock().ok().and_then(|l| *l);
+        let body = match snap {
+            Some(s) => serde_json::to_vec(&StatusDoc::new(&s, &info)).unwrap_or_default(),
+            None => b"{}".to_vec(),
+        };
+        tokio::spawn(async move {
+            let _ = stream.write_all(&body).await;
+            let _ = stream.shutdown().await;
+        });
+    }
 }
 
 fn start_recorder(
     mut records: rtrb::Consumer<TickRecord>,
+    file: std::fs::File,
     path: PathBuf,
     shared: Arc<Shared>,
 ) -> Result<std::thread::JoinHandle<()>, Error> {
-    let file = std::fs::File::create(&path).map_err(|source| Error::Record {
-        path: path.clone(),
-        source,
-    })?;
     tracing::info!(path = %path.display(), "recording ticks");
     std::thread::Builder::new()
         .name("chassisd-rec".into())

@@ -401,6 +401,8 @@ impl Engine {
         let payload = f.payload();
         let verdict = self.rx[i].check(def, &self.e2e[i], payload, f.rx_ns, now);
         if !verdict.accepted() {
+            // Only remembered to name the fault if the input then times out: what came in
+            // place of its genuine frames. A rejected frame decides nothing else.
             self.last_bad[i] = match verdict {
                 Verdict::CrcError { .. } => BadKind::Crc,
                 Verdict::Counter(CounterStatus::Repeated | CounterStatus::Jump { .. }) => {
@@ -409,6 +411,11 @@ impl Engine {
                 _ => BadKind::Other,
             };
             return None;
+        }
+        // An accepted frame ends a run of rejected ones, except the first frame after a
+        // timeout: the rejected frames are then what timed the input out, and name its fault.
+        if verdict != Verdict::Ok(CounterStatus::Initial) {
+            self.last_bad[i] = BadKind::None;
         }
         // Only frames that passed E2E and decode in range reach the mailbox.
         let rx = f.rx_ns;
@@ -490,14 +497,12 @@ impl Engine {
                     timed_out,
                 });
                 if !valid && self.required.contains(input) {
-                    let f = if timed_out {
-                        Fault::InputTimeout
-                    } else {
-                        match self.last_bad[i] {
-                            BadKind::Crc => Fault::InputCrc,
-                            BadKind::Counter => Fault::InputCounter,
-                            BadKind::Other | BadKind::None => Fault::InputTimeout,
-                        }
+                    // An input becomes invalid only when its genuine frames stop (rejected
+                    // frames never invalidate it); the fault names what came in their place.
+                    let f = match self.last_bad[i] {
+                        BadKind::Crc => Fault::InputCrc,
+                        BadKind::Counter => Fault::InputCounter,
+                        BadKind::Other | BadKind::None => Fault::InputTimeout,
                     };
                     self.latch(f, sink);
                 }

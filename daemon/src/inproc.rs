@@ -262,11 +262,66 @@ mod tests {
         for r in &run.records[250..260] {
             assert_eq!(r.ride_height_m, held, "tick {}", r.tick);
         }
-        // Two bad frames in a row make the input invalid: Degraded from the second on.
-        for r in &run.records[251..262] {
-            assert_eq!(r.mode, Mode::Degraded as u8, "tick {}", r.tick);
+        // Corrupted frames in place of the genuine ones: the input times out (3 cycles of
+        // 2 ms after the last accepted frame, step 249), so Degraded from step 253 on; the
+        // rejected frames themselves invalidate nothing.
+        let modes: Vec<u8> = run.records[245..265].iter().map(|r| r.mode).collect();
+        for r in &run.records[245..253] {
+            assert_eq!(r.mode, Mode::Active as u8, "tick {}: {modes:?}", r.tick);
+        }
+        for r in &run.records[253..262] {
+            assert_eq!(r.mode, Mode::Degraded as u8, "tick {}: {modes:?}", r.tick);
         }
         assert_eq!(run.mode, Mode::Active, "recovered");
+    }
+
+    /// Non-genuine frames between the genuine ones (repeats, jumps, replays, bad CRCs, short
+    /// frames, all with wild values) on every input the law reads: not one command differs
+    /// from the clean run, and the daemon stays Active throughout.
+    #[test]
+    fn forged_and_replayed_frames_between_the_genuine_ones_change_no_command() {
+        let cfg = config("");
+        let clean = run(&cfg, &full_car(1.5, ""), Options::default(), "skyhook").unwrap();
+        let mut faults = String::new();
+        for m in ["BODY_IMU", "RIDE_HEIGHT", "WHEEL_SPEED", "PLANT_SYNC"] {
+            faults += &format!(
+                "[[bus_faults]]\nkind = \"inject\"\nmessage = \"{m}\"\nstart_s = 0.3\nend_s = 1.3\n"
+            );
+        }
+        let dirty = run(&cfg, &full_car(1.5, &faults), Options::default(), "skyhook").unwrap();
+        assert_eq!(clean.records.len(), dirty.records.len());
+        for (a, b) in clean.records.iter().zip(&dirty.records) {
+            assert_eq!(
+                (
+                    a.force_n,
+                    a.mode,
+                    a.valid_mask,
+                    a.faults,
+                    a.heave_accel,
+                    a.ride_height_m
+                ),
+                (
+                    b.force_n,
+                    b.mode,
+                    b.valid_mask,
+                    b.faults,
+                    b.heave_accel,
+                    b.ride_height_m
+                ),
+                "tick {}",
+                a.tick
+            );
+        }
+        assert_eq!(clean.truth_csv, dirty.truth_csv);
+        for r in &dirty.records[150..650] {
+            assert_eq!(r.mode, Mode::Active as u8, "tick {}", r.tick);
+        }
+        assert_eq!(
+            dirty.faults,
+            Faults::default(),
+            "{:?}",
+            dirty.faults.names()
+        );
     }
 
     #[test]

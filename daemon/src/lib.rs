@@ -55,7 +55,7 @@ pub enum Error {
     #[error("cannot start the runtime: {0}")]
     Runtime(std::io::Error),
     /// The status socket cannot be bound.
-    #[error("status socket {path}: {source}")]
+    #[error("telemetry.status_socket {path}: {source}")]
     Status {
         /// Path.
         path: std::path::PathBuf,
@@ -63,7 +63,7 @@ pub enum Error {
         source: std::io::Error,
     },
     /// The recording file cannot be created.
-    #[error("recording file {path}: {source}")]
+    #[error("telemetry.record_file {path}: {source}")]
     Record {
         /// Path.
         path: std::path::PathBuf,
@@ -76,4 +76,17 @@ pub enum Error {
     /// A bug.
     #[error("internal error: {0}")]
     Internal(&'static str),
+}
+
+impl Error {
+    /// The process exit status for this error: [`EX_CONFIG`] where the configuration names
+    /// something that cannot be used (the status socket, the recording file), else 1.
+    #[must_use]
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            Self::Config(_) | Self::Status { .. } | Self::Record { .. } => EX_CONFIG as u8,
+            _ => 1,
+        }
+    }
 }

@@ -98,17 +98,25 @@ fn main() -> ExitCode {
             Err(e) => config_error(&e),
         },
         Command::Run { config } => {
+            // The stop signals first: from here on SIGTERM always ends with the safe set.
+            let shutdown = match Shutdown::with_signals() {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("chassisd: cannot install the signal handlers: {e}");
+                    return ExitCode::FAILURE;
+                }
+            };
             let c = match Config::load(&config) {
                 Ok(c) => c,
                 Err(e) => return config_error(&e),
             };
             let _ = filter_handle.reload(filter(&c.logging.level));
             let _ = fmt_handle.reload(fmt_layer(c.logging.format));
-            match chassisd::run(c, Shutdown::with_signals()) {
+            match chassisd::run(c, shutdown) {
                 Ok(_) => ExitCode::SUCCESS,
                 Err(e) => {
                     tracing::error!("{e}");
-                    ExitCode::FAILURE
+                    ExitCode::from(e.exit_code())
                 }
             }
         }

@@ -160,9 +160,10 @@ pub struct HistogramSummary {
 pub enum Fault {
     /// A required input timed out.
     InputTimeout = 0,
-    /// A required input failed its CRC repeatedly.
+    /// A required input timed out, frames with a bad CRC coming in place of its genuine ones.
     InputCrc = 1,
-    /// A required input had repeated or jumping counters repeatedly.
+    /// A required input timed out, frames with repeated or jumping counters coming in place of
+    /// its genuine ones.
     InputCounter = 2,
     /// Bus-off.
     BusOff = 3,

@@ -377,3 +377,118 @@ fn a_pid_abs_rate_above_the_safety_gate_slew_is_refused_naming_both_keys() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// Every file the daemon makes at start is checked when the configuration loads (so by
+/// `check-config` too): a path it cannot use is exit 78 naming the key and the path, before
+/// anything opens. A missing status-socket directory is made at start (as systemd's
+/// `RuntimeDirectory=` would), so it passes when it can be made.
+#[test]
+fn status_socket_and_recording_paths_are_checked_before_the_start() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("output-paths");
+    std::fs::create_dir_all(&dir).unwrap();
+    let a_file = Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml");
+    let bad = [
+        (
+            format!("status_socket = \"{}/x/status.sock\"", a_file.display()),
+            "telemetry.status_socket",
+            "is not a directory",
+        ),
+        (
+            format!("status_socket = \"{}\"", dir.display()),
+            "telemetry.status_socket",
+            "is a directory",
+        ),
+        (
+            format!("status_socket = \"{}\"", a_file.display()),
+            "telemetry.status_socket",
+            "is not a socket",
+        ),
+        (
+            "record_file = \"\"".to_string(),
+            "telemetry.record_file",
+            "names a directory",
+        ),
+        (
+            format!("record_file = \"{}\"", dir.display()),
+            "telemetry.record_file",
+            "is a directory",
+        ),
+        (
+            format!("record_file = \"{}/missing/ticks.csv\"", dir.display()),
+            "telemetry.record_file",
+            "does not exist",
+        ),
+        (
+            "record_file = \"a\\u0000b\"".to_string(),
+            "telemetry.record_file",
+            "NUL",
+        ),
+    ];
+    for (line, key, problem) in &bad {
+        let text = format!("{}\n[telemetry]\n{line}\n", common::BASE);
+        let err = load_text(&text).unwrap_err();
+        let msg = err.to_string();
+        assert_eq!(chassisd::Error::from(err).exit_code(), 78);
+        assert!(msg.contains(key) && msg.contains(problem), "{line}: {msg}");
+    }
+    // A status socket whose directory does not exist yet, and a recording beside it.
+    let missing = dir.join(format!("run-{}", std::process::id()));
+    let text = format!(
+        "{}\n[telemetry]\nstatus_socket = \"{}/chassisd/status.sock\"\nrecord_file = \"{}/ticks.csv\"\n",
+        common::BASE,
+        missing.display(),
+        dir.display()
+    );
+    let c = load_text(&text).unwrap();
+    assert!(c.telemetry.status_socket.is_some());
+    assert!(!missing.exists(), "checking makes nothing");
+}
+
+/// `timeouts.bad_to_invalid` is gone (a rejected frame never invalidates an input): a file
+/// that still sets it is refused with the reason, not silently accepted.
+#[test]
+fn the_removed_bad_to_invalid_key_is_refused_with_its_reason() {
+    let text = format!("{}\n[timeouts]\nbad_to_invalid = 2\n", common::BASE);
+    let msg = load_text(&text).unwrap_err().to_string();
+    assert!(
+        msg.contains("timeouts.bad_to_invalid") && msg.contains("rejected frame"),
+        "{msg}"
+    );
+}
+
+/// The E2E defaults the DBC's top comment states for chassisd: timeout after 3 cycle times
+/// (at least a cycle plus a loop period), 3 accepted frames to be valid, one lost frame.
+#[test]
+fn the_receive_defaults_are_the_ones_the_dbc_states() {
+    let comment = chassis_can::bus_comment();
+    let n: u64 = comment
+        .split("chassisd default ")
+        .nth(1)
+        .and_then(|r| r.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|d| d.parse().ok())
+        .expect("the DBC states chassisd's timeout default");
+    let c = load_text(common::BASE).unwrap();
+    let period = c.timing.period_ns;
+    for input in chassisd::io::Input::ALL {
+        let def = input.def();
+        let e = c.e2e[input as usize];
+        let cycle = if chassis_can::busload::per_tick(def) {
+            period
+        } else {
+            u64::from(def.cycle_time_ms) * 1_000_000
+        };
+        assert_eq!(
+            e.timeout_ns,
+            (n * cycle).max(cycle + period),
+            "{}",
+            def.name
+        );
+        assert_eq!(e.max_age_ns, 2 * cycle + period, "{}", def.name);
+        assert_eq!(
+            (e.good_to_valid, e.max_delta_counter),
+            (3, 2),
+            "{}",
+            def.name
+        );
+    }
+}

@@ -107,6 +107,13 @@ pub enum BusFaultKind {
     Stop,
     /// The virtual ECU stops sending anything.
     Silent,
+    /// Every genuine frame goes out unchanged, followed by non-genuine ones carrying wild
+    /// values: a repeated counter, counters jumping ahead (+5, +6) and going back (−1, then
+    /// the genuine frame's own), an exact replay of a genuine frame 1 to 13 frames old, a bad
+    /// CRC and a short frame — what a forger, a gateway with two paths or late frames put on
+    /// a bus. A receiver with `max_delta_counter` 2 (the default) rejects all of them, and
+    /// must use exactly the genuine frames it would have used without them.
+    Inject,
 }
 
 /// A scripted bus fault.

@@ -242,6 +242,8 @@ pub struct FaultInjector {
     faults: Vec<(BusFault, Option<u16>)>,
     active: Vec<bool>,
     frozen: Vec<Option<Payload>>,
+    /// The last genuine frames of each `inject` fault's message, newest last (for replays).
+    history: Vec<VecDeque<Payload>>,
     delayed: VecDeque<OutFrame>,
     /// Human-readable log of fault starts and ends: (time s, text).
     pub log: Vec<(f64, String)>,
@@ -269,6 +271,7 @@ impl FaultInjector {
             faults,
             active: vec![false; n],
             frozen: vec![None; n],
+            history: vec![VecDeque::new(); n],
             delayed: VecDeque::new(),
             log: Vec::new(),
             affected: vec![0; n],
@@ -307,6 +310,7 @@ impl FaultInjector {
     pub fn process(&mut self, id: u16, mut payload: Payload, now_ns: u64, out: &mut Vec<OutFrame>) {
         let mut copies = 1;
         let mut send_at = now_ns;
+        let mut inject = None;
         for (i, (f, fid)) in self.faults.iter().enumerate() {
             if !self.active[i] || (f.kind != BusFaultKind::Silent && *fid != Some(id)) {
                 continue;
@@ -352,6 +356,7 @@ impl FaultInjector {
                 BusFaultKind::Freeze => {
                     payload = *self.frozen[i].get_or_insert(payload);
                 }
+                BusFaultKind::Inject => inject = Some(i),
             }
         }
         for _ in 0..copies {
@@ -366,6 +371,24 @@ impl FaultInjector {
                 out.push(f);
             }
         }
+        if let Some(i) = inject
+            && copies > 0
+            && let Some(def) = chassis_can::messages::by_id(u32::from(id))
+        {
+            let n = self.affected[i];
+            let history = &mut self.history[i];
+            for forged in forgeries(def, &payload, history, n) {
+                out.push(OutFrame {
+                    id,
+                    payload: forged,
+                    send_at_ns: send_at,
+                });
+            }
+            if history.len() == 16 {
+                history.pop_front();
+            }
+            history.push_back(payload);
+        }
     }
 
     /// Releases delayed frames whose time has come.
@@ -378,6 +401,74 @@ impl FaultInjector {
             self.delayed.pop_front();
         }
     }
+}
+
+/// The non-genuine frames that follow a genuine frame under an `inject` fault (see
+/// [`BusFaultKind::Inject`]); `history` holds the earlier genuine frames, newest last, and `n`
+/// counts the genuine frames so far (it picks the replayed frame's age).
+fn forgeries(
+    def: &chassis_can::MessageDef,
+    genuine: &Payload,
+    history: &VecDeque<Payload>,
+    n: u64,
+) -> Vec<Payload> {
+    let Some(e2e) = def.e2e else {
+        return Vec::new();
+    };
+    let modulus = u64::from(e2e.counter_modulus());
+    let c = e2e.counter.raw_bits(&genuine.data);
+    // Wild values: every application signal at half its range's far end, alternating sides.
+    let mut wild = *genuine;
+    for sig in def.signals.iter().filter(|s| !def.is_e2e_signal(s)) {
+        let far = if n % 2 == 0 || sig.min >= 0.0 {
+            sig.max
+        } else {
+            sig.min
+        };
+        if let Ok(raw) = sig.raw_for(0.5 * far) {
+            #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
+            sig.set_raw_bits(&mut wild.data, raw as u64);
+        }
+    }
+    let with_counter = |counter: u64| {
+        let mut p = wild;
+        e2e.counter.set_raw_bits(&mut p.data, counter % modulus);
+        let crc = chassis_can::e2e::compute_crc(&e2e, p.as_slice());
+        e2e.crc.set_raw_bits(&mut p.data, u64::from(crc));
+        p
+    };
+    let mut out = vec![
+        with_counter(c),               // repeated counter
+        with_counter(c + 5),           // a jump ahead ...
+        with_counter(c + 6),           // ... and the next one after it
+        with_counter(c + modulus - 1), // going back ...
+        with_counter(c),               // ... to the genuine frame's counter
+    ];
+    // An exact replay of a genuine frame 1..=13 frames old (older ones would look like +1 or
+    // +2: E2E profile 1 carries no time); the oldest one kept while fewer are.
+    #[allow(clippy::cast_possible_truncation)]
+    let back = (n % 13) as usize + 1;
+    if let Some(old) = history.get(history.len().saturating_sub(back)) {
+        out.push(*old);
+    }
+    // A bad CRC: wild values under the next counter, the genuine frame's CRC.
+    let mut bad = with_counter(c + 1);
+    let genuine_crc = e2e.crc.raw_bits(&genuine.data);
+    let own = e2e.crc.raw_bits(&bad.data);
+    e2e.crc.set_raw_bits(
+        &mut bad.data,
+        if genuine_crc == own {
+            own ^ 1
+        } else {
+            genuine_crc
+        },
+    );
+    out.push(bad);
+    // A short frame: wild values under the next counter with a matching CRC, one byte short.
+    let mut short = with_counter(c + 1);
+    short.len = short.len.saturating_sub(1);
+    out.push(short);
+    out
 }
 
 /// One row of the actuator ECU's per-step log.

@@ -1015,3 +1015,75 @@ fn second_signal_exits_at_once_while_the_shutdown_is_held_up() {
     // The first signal's safe set went out before.
     check_shutdown_safe_set(&all);
 }
+
+/// Every stop signal ends the daemon with the safe command set and exit 0 — also when the
+/// status socket's directory did not exist at start (the daemon makes it, and the status is
+/// served from it), and also when the signal comes before any input was valid.
+#[test]
+fn every_stop_signal_ends_with_the_safe_set_and_exit_0_even_without_the_status_directory() {
+    let _one_at_a_time = heavy();
+    for sig in ["TERM", "HUP", "QUIT", "INT"] {
+        let bus = Vcan::new(&format!("daemon-sig-{}", sig.to_lowercase()));
+        let capture = Capture::start(&bus, "raw.log");
+        let missing = local_dir(&bus).join("no-such-dir");
+        let _ = std::fs::remove_dir_all(&missing);
+        let socket = missing.join("chassisd").join("status.sock");
+        let config = write_config(&bus, "chassisd.toml", &socket, "");
+        let log = bus.dir.join("chassisd.log");
+        let mut daemon = start_daemon(&bus, &config, &log);
+        let log_text = || std::fs::read_to_string(&log).unwrap_or_default();
+        let heartbeats = || {
+            frames(&capture.text())
+                .into_iter()
+                .filter(|f| is(f, &messages::CHASSISD_STATUS))
+                .count()
+        };
+        wait_for("chassisd heartbeats", Duration::from_secs(30), || {
+            heartbeats() > 20 || daemon.try_wait().unwrap().is_some()
+        });
+        assert!(
+            daemon.try_wait().unwrap().is_none(),
+            "SIG{sig}: chassisd ended at start; log:\n{}",
+            log_text()
+        );
+        // No sensor sends: the daemon waits in Init, its status served from the new directory.
+        wait_for("the status socket", Duration::from_secs(10), || {
+            socket.exists()
+        });
+        let doc = status(&socket);
+        assert!(doc["mode"].is_string(), "{doc}");
+        let ok = Command::new("kill")
+            .args([format!("-{sig}"), daemon.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(ok.success());
+        let start = Instant::now();
+        let exit = loop {
+            if let Some(s) = daemon.try_wait().unwrap() {
+                break s;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(20),
+                "SIG{sig}: chassisd did not stop; log:\n{}",
+                log_text()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let all = capture.stop();
+        assert_eq!(
+            exit.code(),
+            Some(0),
+            "SIG{sig}: {exit}; log:\n{}",
+            log_text()
+        );
+        check_shutdown_safe_set(&all);
+        assert!(
+            log_text().contains(&format!("SIG{sig}")),
+            "the log names the signal:\n{}",
+            log_text()
+        );
+        assert!(!socket.exists(), "the status socket is removed at the end");
+        eprintln!("SIG{sig}: safe set sent, exit 0 (status directory made at start)");
+        let _ = std::fs::remove_dir_all(local_dir(&bus));
+    }
+}

@@ -48,6 +48,8 @@ struct Tick {
     valid: u16,
     heave: f64,
     ride: [f64; 4],
+    /// The force commands the tick sent, as recorded (N).
+    force: [f64; 4],
 }
 
 struct Outcome {
@@ -86,8 +88,9 @@ impl Outcome {
     }
 }
 
-/// vecu in lockstep with `--fault FAULT` on the bus-fault scenario, chassisd recording.
-fn run(name: &str, fault: &str) -> Outcome {
+/// vecu in lockstep with `--fault F` for each whitespace-separated F of `faults` on the
+/// bus-fault scenario, chassisd recording.
+fn run(name: &str, faults: &str) -> Outcome {
     let bus = Vcan::new(name);
     let record = bus.dir.join("ticks.csv");
     let cfg = daemon_config(
@@ -113,7 +116,8 @@ fn run(name: &str, fault: &str) -> Outcome {
         .command(workspace_bin("vecu"))
         .args(["--iface", bus.iface(), "--clock", "lockstep", "--scenario"])
         .arg(root.join("configs/scenarios/faults_full_iso_c.toml"))
-        .args(["--fault", fault, "--sync-timeout-ms", "1500", "--out"])
+        .args(faults.split_whitespace().flat_map(|f| ["--fault", f]))
+        .args(["--sync-timeout-ms", "1500", "--out"])
         .arg(bus.dir.join("vecu"))
         .stderr(Stdio::piped())
         .output()
@@ -141,6 +145,7 @@ fn run(name: &str, fault: &str) -> Outcome {
         col("heave_accel"),
     );
     let c_rh = ["rh_fl", "rh_fr", "rh_rl", "rh_rr"].map(col);
+    let c_f = ["f_fl", "f_fr", "f_rl", "f_rr"].map(col);
     let c_valid = col("valid_mask");
     let mut all = Vec::new();
     let mut ticks = BTreeMap::new();
@@ -155,6 +160,7 @@ fn run(name: &str, fault: &str) -> Outcome {
             valid: f[c_valid].parse().unwrap(),
             heave: f[c_heave].parse().unwrap(),
             ride: c_rh.map(|c| f[c].parse().unwrap()),
+            force: c_f.map(|c| f[c].parse().unwrap()),
         };
         // Ticks before the first SYNC (the daemon was waiting) carry step 0 too.
         // While sync is lost the daemon ticks on with the last step: the first tick of a step
@@ -404,7 +410,8 @@ fn corrupted_payloads_fail_the_crc_and_never_reach_the_controller() {
         &o,
         &Expect {
             mode: MODE_DEGRADED,
-            within: 2,
+            // Timed out: 3 cycles without an accepted frame (the rejected ones count nothing).
+            within: 3,
             law: LAW_SKYHOOK,
             bits: INPUT_CRC,
             recovers: true,
@@ -445,32 +452,37 @@ fn corrupted_payloads_fail_the_crc_and_never_reach_the_controller() {
 #[test]
 fn wrong_counters_are_rejected_and_their_values_never_reach_the_controller() {
     let o = run("fault-counter", "corrupt_counter:BODY_IMU:1.0:1.1");
-    check(
-        "corrupt_counter BODY_IMU",
-        &o,
-        &Expect {
-            mode: MODE_DEGRADED,
-            within: 2,
-            law: LAW_PASSIVE,
-            bits: INPUT_COUNTER,
-            recovers: true,
-        },
-    );
-    let imu = o.input("BODY_IMU");
-    // A jump on every frame, except that each time the input has timed out the receiver takes
-    // the next frame as a first one (never three in a row: it stays invalid).
-    let jumps = imu["jumps"].as_u64().unwrap();
-    assert!(jumps >= u64::from(END - START) / 2, "jumps {jumps}");
-    // Never valid meanwhile: the body velocity is not used (passive law).
-    for s in START + 2..END {
+    // The n-th faulty frame carries the genuine counter + 5n: 6 more than the one before.
+    // Against the last accepted frame r that is r+6, r+12, r+18 = r+2: every third frame is two
+    // ahead, as after one lost frame, and is accepted (its values are the sensor's own); the
+    // other two are jumps, rejected. An accepted frame every 3 cycles is within the timeout:
+    // the input stays valid and the daemon Active throughout the fault.
+    for s in 100..END {
         let t = o.ticks[&s];
-        assert_eq!(
+        assert_eq!(t.mode, MODE_ACTIVE, "step {s}");
+        assert_ne!(
             t.valid & (1 << BODY_IMU_BIT),
             0,
-            "BODY_IMU valid at step {s}"
+            "BODY_IMU invalid at step {s}"
         );
-        assert_eq!(t.law, LAW_PASSIVE, "law at step {s}");
     }
+    let imu = o.input("BODY_IMU");
+    let (jumps, lost) = (
+        imu["jumps"].as_u64().unwrap(),
+        imu["lost"].as_u64().unwrap(),
+    );
+    let n = u64::from(END - START);
+    eprintln!("corrupt_counter BODY_IMU: {jumps} jumps, {lost} lost of {n} faulty frames");
+    assert!(jumps >= 2 * n / 3, "jumps {jumps}");
+    assert!(lost >= n / 3 - 1, "lost {lost}");
+    // After it the fresh counter is a jump from the last accepted one: the input times out,
+    // takes the next frame as a first one, and is valid again good_to_valid frames later.
+    let degraded = o
+        .first(MODE_DEGRADED, END)
+        .expect("Degraded when the fresh counters resume");
+    assert!(degraded <= END + 4, "Degraded only from step {degraded}");
+    assert_eq!(o.last().mode, MODE_ACTIVE, "mode at the end");
+    assert_eq!(o.last().faults & INPUT_BITS, INPUT_COUNTER);
     assert_mailbox(
         "corrupt_counter BODY_IMU",
         &o,
@@ -478,8 +490,8 @@ fn wrong_counters_are_rejected_and_their_values_never_reach_the_controller() {
         &["HeaveAccel"],
         |t| vec![t.heave],
         false,
-        // The first fresh frame is one more jump; the next one is taken.
-        END + 1,
+        // The fresh frames are jumps until the timeout; the first one after it is taken.
+        END + 4,
     );
 }
 
@@ -491,14 +503,15 @@ fn a_frozen_frame_is_a_repeated_counter_degraded_until_fresh_frames_return() {
         &o,
         &Expect {
             mode: MODE_DEGRADED,
-            within: 3,
+            within: 4,
             law: LAW_PASSIVE,
             bits: INPUT_COUNTER,
             recovers: true,
         },
     );
     // Repeated counters, except that each time the input has timed out the next copy counts
-    // as a first frame again (the same, once accepted value): never three good in a row.
+    // as a first frame again (the same, once accepted value): never three accepted between
+    // two timeouts.
     let repeated = o.input("BODY_IMU")["repeated"].as_u64().unwrap();
     assert!(
         repeated >= u64::from(END - START) / 2,
@@ -564,4 +577,61 @@ fn a_silent_plant_loses_sync_safe_stop_then_back_to_active() {
         .expect("never Active again");
     assert!(back.step >= 600 + 250, "Active again at step {}", back.step);
     assert_eq!(o.last().mode, MODE_ACTIVE);
+}
+
+/// Forged, repeated, replayed, bad-CRC and short frames between the genuine ones (vecu's
+/// `inject`: after every genuine frame, wild values under a repeated counter, counters +5 and
+/// +6, −1 then the genuine one, a replay 1 to 13 frames old, a bad CRC, a short frame) on every
+/// input the law reads and on PLANT_SYNC: every command the daemon sends, step by step, equals
+/// the clean run's, the daemon is Active throughout, and its counters show what it rejected.
+#[test]
+fn forged_and_replayed_frames_change_no_command_while_active() {
+    let inputs = ["BODY_IMU", "RIDE_HEIGHT", "WHEEL_SPEED", "PLANT_SYNC"];
+    let injected = inputs
+        .iter()
+        .map(|m| format!("inject:{m}:1.0:1.1"))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let clean = run("fault-none", "");
+    let o = run("fault-inject", &injected);
+    assert_eq!(
+        clean.ticks.keys().collect::<Vec<_>>(),
+        o.ticks.keys().collect::<Vec<_>>()
+    );
+    let mut differing = 0;
+    for (s, t) in &o.ticks {
+        let c = clean.ticks[s];
+        if (t.force, t.mode, t.valid, t.faults) != (c.force, c.mode, c.valid, c.faults) {
+            differing += 1;
+            eprintln!("step {s}: {t:?} vs clean {c:?}");
+        }
+    }
+    assert_eq!(
+        differing, 0,
+        "steps whose commands differ from the clean run"
+    );
+    for s in 100..STEPS {
+        assert_eq!(o.ticks[&s].mode, MODE_ACTIVE, "step {s}");
+    }
+    assert_eq!(o.last().faults & INPUT_BITS, 0);
+    // The forgeries were on the bus and were rejected: per genuine frame of the 50 steps, two
+    // repeats (wild values under its own counter), three jumps (+5, +6, -1), one replay (a jump
+    // too, once 1 frame of history exists), a bad CRC and a short frame.
+    for m in &inputs[..3] {
+        let i = o.input(m);
+        let n = u64::from(END - START);
+        eprintln!("{m}: {i}");
+        assert_eq!(i["repeated"].as_u64().unwrap(), 2 * n, "{m}");
+        assert_eq!(i["jumps"].as_u64().unwrap(), 4 * n - 1, "{m}");
+        assert_eq!(i["crc_errors"].as_u64().unwrap(), n, "{m}");
+        assert_eq!(i["wrong_length"].as_u64().unwrap(), n, "{m}");
+    }
+    let bad: usize = (START..END)
+        .map(|s| o.frames[&s].len() - clean.frames[&s].len())
+        .sum();
+    eprintln!(
+        "{bad} non-genuine frames in steps {START}..{END}; all {} commands equal the clean run's",
+        o.ticks.len()
+    );
+    assert!(bad >= 3 * 8 * (END - START) as usize - 3, "{bad}");
 }
