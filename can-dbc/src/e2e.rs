@@ -12,9 +12,11 @@
 //!   matches and its counter is 1 to `max_delta_counter` ahead of the last accepted frame's
 //!   (the first frame after start or after a timeout: any counter).
 //! - **A rejected frame changes nothing** but the receiver's statistics: not the counter
-//!   reference, not the debounce. So after any sequence of rejected frames exactly the frames
-//!   that would have been accepted without them are accepted: a forged or late frame can
-//!   neither be used nor make a later forged frame usable.
+//!   reference, not the validity. So after any sequence of rejected frames exactly the frames
+//!   that would have been accepted without them are accepted: a rejected frame can never make
+//!   a later one acceptable. (E2E authenticates nothing: a frame with a good CRC and a counter
+//!   1 to `max_delta_counter` ahead is accepted whoever sent it — an exact replay of a frame
+//!   16 − d old looks like a step of d — and so is any good-CRC frame after a timeout.)
 //! - The only resynchronisation is the timeout: no accepted frame for `timeout`, and the
 //!   reference is cleared, so the next frame that passes length, age and CRC is accepted
 //!   whatever its counter (a sender that restarted, or a stream that moved on).

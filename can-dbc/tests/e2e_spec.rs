@@ -238,10 +238,10 @@ fn rule_4_the_receiver_checks_in_order_and_the_counter_steps() {
         assert_eq!(v, expected, "step {step}");
     }
     // The first frame: any counter.
-    for k in 0..16 {
+    for p in &f {
         let mut rx = E2eReceiver::new();
         assert_eq!(
-            rx.check(&BODY_IMU, &cfg, f[k].as_slice(), 0, 0),
+            rx.check(&BODY_IMU, &cfg, p.as_slice(), 0, 0),
             Verdict::Ok(CounterStatus::Initial)
         );
     }

@@ -1932,8 +1932,11 @@ fn output_path_problem(path: &Path, kind: OutputKind) -> Option<String> {
         if kind == OutputKind::StatusSocket && !is_socket {
             return Some(format!("{shown} exists and is not a socket"));
         }
-        if kind == OutputKind::RecordFile && access(path, AccessFlags::W_OK).is_err() {
-            return Some(format!("{shown} is not writable"));
+        if kind == OutputKind::RecordFile {
+            // An existing file is opened as it is: its directory need not be writable.
+            return access(path, AccessFlags::W_OK)
+                .is_err()
+                .then(|| format!("{shown} is not writable"));
         }
     }
     let parent = path
@@ -1953,16 +1956,12 @@ fn output_path_problem(path: &Path, kind: OutputKind) -> Option<String> {
     if !existing.is_dir() {
         return Some(format!("{} is not a directory", existing.display()));
     }
-    if access(existing, AccessFlags::W_OK | AccessFlags::X_OK).is_err() {
-        return Some(if existing == parent {
-            format!("directory {} is not writable", parent.display())
-        } else {
-            format!(
-                "directory {} does not exist and cannot be made ({} is not writable)",
-                parent.display(),
-                existing.display()
-            )
-        });
+    // A missing status-socket directory is made at start (under systemd it is the unit's
+    // RuntimeDirectory, made before the daemon runs, by then with the service's rights): only
+    // an existing one is checked for writing here. Making it can still fail at start, and
+    // then the daemon exits 78 naming the path before anything is sent.
+    if existing == parent && access(parent, AccessFlags::W_OK | AccessFlags::X_OK).is_err() {
+        return Some(format!("directory {} is not writable", parent.display()));
     }
     None
 }

@@ -4,7 +4,7 @@
 
 use std::io::Write as _;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -35,7 +35,16 @@ pub struct Shutdown {
     flag: Arc<AtomicBool>,
     /// The signal that asked, 0 for none.
     signal: Arc<AtomicUsize>,
+    /// [`LOOP_NOT_STARTED`], [`LOOP_RUNNING`] or [`LOOP_ENDED`].
+    loop_state: Arc<AtomicU8>,
 }
+
+/// The control loop has not started: nothing was sent, a process end is safe.
+const LOOP_NOT_STARTED: u8 = 0;
+/// The control loop runs: only it may end the run, after the safe set.
+const LOOP_RUNNING: u8 = 1;
+/// The control loop sent the safe set and ended.
+const LOOP_ENDED: u8 = 2;
 
 impl Shutdown {
     /// A handle that only [`Shutdown::trigger`] sets (for tests and embedding).
@@ -45,7 +54,9 @@ impl Shutdown {
     }
 
     /// Also listens for the [`STOP_SIGNALS`], from this call on: the first one triggers the
-    /// shutdown, a later one exits the process at once ([`SECOND_SIGNAL_EXIT`]).
+    /// shutdown; a later one exits the process at once ([`SECOND_SIGNAL_EXIT`]) unless the
+    /// control loop is still running — then the loop's own shutdown sequence (the safe set for
+    /// a few ticks) is never cut short, even by a burst of signals.
     ///
     /// The handlers set the flag the control loop itself polls, so the safe command set goes
     /// out whatever the rest of the daemon is doing — even if it failed to start.
@@ -57,12 +68,15 @@ impl Shutdown {
         for sig in STOP_SIGNALS {
             // Runs before the flag below is set: only a signal after the first one exits.
             let requested = Arc::clone(&this.flag);
+            let state = Arc::clone(&this.loop_state);
             #[allow(unsafe_code)]
-            // SAFETY: the action only loads an atomic, and calls write(2) and _exit(2), which
+            // SAFETY: the action only loads atomics, and calls write(2) and _exit(2), which
             // are async-signal-safe; it allocates nothing and takes no lock.
             unsafe {
                 signal_hook::low_level::register(sig, move || {
-                    if requested.load(Ordering::SeqCst) {
+                    if requested.load(Ordering::SeqCst)
+                        && state.load(Ordering::SeqCst) != LOOP_RUNNING
+                    {
                         exit_at_once();
                     }
                 })?;
@@ -145,6 +159,9 @@ where
     T: Transport + Send + 'static,
     C: Clock + 'static,
 {
+    shutdown
+        .loop_state
+        .store(LOOP_NOT_STARTED, Ordering::SeqCst);
     let mut engine = Engine::new(&config)?;
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -187,17 +204,21 @@ where
     let rt_cfg = config.timing.realtime;
     let mode = config.timing.clock;
     let (report_tx, report_rx) = std::sync::mpsc::sync_channel::<RtReport>(1);
+    let loop_state = Arc::clone(&shutdown.loop_state);
     let rt_thread = std::thread::Builder::new()
         .name("chassisd-rt".into())
         .spawn(move || {
-            // Even if the loop panics, the supervising side must learn that it ended.
-            struct Finished(Arc<Shared>);
+            // Even if the loop panics, the supervising side must learn that it ended (and a
+            // second signal may then end the process).
+            struct Finished(Arc<Shared>, Arc<AtomicU8>);
             impl Drop for Finished {
                 fn drop(&mut self) {
+                    self.1.store(LOOP_ENDED, Ordering::SeqCst);
                     self.0.finished.store(true, Ordering::Release);
                 }
             }
-            let _finished = Finished(Arc::clone(&io.shared));
+            loop_state.store(LOOP_RUNNING, Ordering::SeqCst);
+            let _finished = Finished(Arc::clone(&io.shared), loop_state);
             let report = apply_realtime(&rt_cfg);
             let _ = report_tx.send(report);
             let mut transport = transport;

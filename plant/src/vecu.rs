@@ -420,7 +420,7 @@ fn forgeries(
     // Wild values: every application signal at half its range's far end, alternating sides.
     let mut wild = *genuine;
     for sig in def.signals.iter().filter(|s| !def.is_e2e_signal(s)) {
-        let far = if n % 2 == 0 || sig.min >= 0.0 {
+        let far = if n.is_multiple_of(2) || sig.min >= 0.0 {
             sig.max
         } else {
             sig.min

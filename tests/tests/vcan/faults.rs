@@ -626,12 +626,26 @@ fn forged_and_replayed_frames_change_no_command_while_active() {
         assert_eq!(i["crc_errors"].as_u64().unwrap(), n, "{m}");
         assert_eq!(i["wrong_length"].as_u64().unwrap(), n, "{m}");
     }
-    let bad: usize = (START..END)
-        .map(|s| o.frames[&s].len() - clean.frames[&s].len())
+    // The capture shows them on the bus: per step and input, the genuine frame and its
+    // forgeries (no replay yet for the first one). A capture may miss a frame on a busy
+    // machine; the daemon's counters above are the exact oracle.
+    let ids: Vec<u32> = inputs[..3]
+        .iter()
+        .map(|m| u32::from(messages::by_name(m).unwrap().id))
+        .collect();
+    let on_bus: usize = (START..END)
+        .map(|s| {
+            o.frames[&s]
+                .iter()
+                .filter(|(id, _)| ids.contains(id))
+                .count()
+        })
         .sum();
+    let expected = 3 * (9 * (END - START) as usize - 1);
     eprintln!(
-        "{bad} non-genuine frames in steps {START}..{END}; all {} commands equal the clean run's",
+        "{on_bus} frames of the three inputs in steps {START}..{END} ({expected} sent: 1 genuine \
+         and 8 forged per step); all {} commands equal the clean run's",
         o.ticks.len()
     );
-    assert!(bad >= 3 * 8 * (END - START) as usize - 3, "{bad}");
+    assert!(on_bus * 100 >= expected * 99, "{on_bus} of {expected}");
 }
