@@ -275,7 +275,7 @@ pub struct E2eStats {
     pub timeouts: u32,
 }
 
-/// The receiving side of one message: counter tracking, timeout and debounced validity.
+/// The receiving side of one message: counter tracking, timeout and validity.
 ///
 /// Only accepted frames and the passing of time change what it accepts next (see the module
 /// documentation); a rejected frame is counted in [`E2eStats`] and nothing else.
@@ -388,7 +388,7 @@ impl E2eReceiver {
         }
     }
 
-    /// Applies the timeout at `now_ns`; returns the debounced validity. A timeout clears the
+    /// Applies the timeout at `now_ns`; returns the validity. A timeout clears the
     /// counter reference: the documented (and only) resynchronisation.
     pub fn poll(&mut self, cfg: &E2eConfig, now_ns: u64) -> bool {
         let expired = match self.last_good_ns {
@@ -405,7 +405,8 @@ impl E2eReceiver {
         self.valid
     }
 
-    /// Debounced validity as of the last `check`/`poll`.
+    /// Validity as of the last `check`/`poll`: `good_to_valid` accepted frames since start or
+    /// the last timeout, and not timed out.
     #[must_use]
     pub const fn is_valid(&self) -> bool {
         self.valid

@@ -13,7 +13,11 @@ use std::process::ExitCode;
 use anyhow::{Context, bail};
 use chassis_can::busload::{self, BUDGET};
 use chassis_can::candump::parse_line;
-use chassis_can::e2e::{CounterStatus, inspect};
+use chassis_can::e2e::{CounterStatus, E2eConfig, inspect};
+
+/// The timeout `decode` judges counters with, in cycle times: chassisd's default (the DBC's
+/// top comment, rule 6).
+const RECEIVER_TIMEOUT_CYCLES: u32 = 3;
 use chassis_can::{DBC_TEXT, messages};
 use clap::{Parser, Subcommand};
 
@@ -40,6 +44,12 @@ enum Command {
         cycles: Vec<String>,
     },
     /// Decode a candump log (`candump -l` file or `candump -L` output; `-` for stdin).
+    ///
+    /// Each frame's counter is judged as chassisd's receiver judges it (the DBC's top comment,
+    /// rules 4 to 6, with the defaults): 1 or 2 ahead of the last valid frame of the message is
+    /// valid (`ok`, `lost(1)`), 0 is a `repeat`, more a `jump`; an invalid frame never moves
+    /// the reference, and a message with no valid frame for 3 cycle times (on the log's
+    /// timestamps) starts again (`initial`).
     Decode {
         /// The log file.
         log: PathBuf,
@@ -162,6 +172,8 @@ struct Summary {
     crc_errors: u64,
     repeats: u64,
     jumps: u64,
+    /// Frames missing before a valid one (its counter 2 ahead: one lost).
+    lost: u64,
     wrong_length: u64,
     unknown: u64,
     unprotected: u64,
@@ -190,7 +202,10 @@ fn run_decode(
             "frame,time_s,iface,id,message,crc,counter,counter_status,e2e,signal,value,unit"
         )?;
     }
-    let mut last: HashMap<(String, u32), u8> = HashMap::new();
+    // The counter is judged as chassisd's receiver judges it (the DBC's rules 4 to 6 with their
+    // defaults), on the log's timestamps: the reference moves only with an accepted frame, and
+    // is cleared when no frame was accepted for the timeout.
+    let mut last: HashMap<(String, u32), (u8, f64)> = HashMap::new();
     let mut s = Summary::default();
     for (lineno, line) in reader.lines().enumerate() {
         let line = line.with_context(|| format!("reading {}", log.display()))?;
@@ -284,14 +299,21 @@ fn run_decode(
                 let (crc_ok, rx, comp, counter) = inspect(&e2e, payload);
                 let key = (frame.iface.to_string(), frame.id);
                 let status = if crc_ok {
+                    let rules = E2eConfig::for_message(def, RECEIVER_TIMEOUT_CYCLES);
+                    #[allow(clippy::cast_precision_loss)]
+                    let timeout_s = rules.timeout_ns as f64 / 1e9;
+                    let reference = last
+                        .get(&key)
+                        .filter(|(_, t)| frame.time_s - t <= timeout_s)
+                        .map(|(c, _)| *c);
                     let st = CounterStatus::classify(
-                        last.get(&key).copied(),
+                        reference,
                         counter,
                         e2e.counter_modulus(),
-                        1,
+                        rules.max_delta_counter,
                     );
-                    if st != CounterStatus::Repeated {
-                        last.insert(key, counter);
+                    if st.accepted() {
+                        last.insert(key, (counter, frame.time_s));
                     }
                     Some(st)
                 } else {
@@ -300,7 +322,11 @@ fn run_decode(
                 let counter_txt = match status {
                     None => "unchecked".to_string(),
                     Some(CounterStatus::Initial) => "initial".to_string(),
-                    Some(CounterStatus::Ok { .. }) => "ok".to_string(),
+                    Some(CounterStatus::Ok { lost: 0 }) => "ok".to_string(),
+                    Some(CounterStatus::Ok { lost }) => {
+                        s.lost += u64::from(lost);
+                        format!("lost({lost})")
+                    }
                     Some(CounterStatus::Repeated) => "repeat".to_string(),
                     Some(CounterStatus::Jump { delta }) => format!("jump({delta})"),
                 };
@@ -387,7 +413,7 @@ fn run_decode(
     out.flush()?;
     let invalid = s.frames - s.valid - s.error_frames;
     let text = format!(
-        "{} frames: {} E2E-valid, {} invalid ({} CRC errors, {} counter repeats, {} counter jumps, {} wrong length, {} unknown ID), {} unprotected, {} error frames, {} unreadable lines",
+        "{} frames: {} E2E-valid, {} invalid ({} CRC errors, {} counter repeats, {} counter jumps, {} wrong length, {} unknown ID), {} unprotected, {} error frames, {} unreadable lines, {} frames lost before valid ones",
         s.frames,
         s.valid,
         invalid,
@@ -398,7 +424,8 @@ fn run_decode(
         s.unknown,
         s.unprotected,
         s.error_frames,
-        s.unreadable
+        s.unreadable,
+        s.lost
     );
     if csv {
         eprintln!("{text}");

@@ -1,4 +1,4 @@
-//! E2E protection: CRC, counter, timeout and debouncing, with exact expectations.
+//! E2E protection: CRC, counter, timeout and validity, with exact expectations.
 
 use chassis_can::e2e::{
     CRC8, CounterStatus, E2eConfig, E2eConfigError, E2eReceiver, E2eSender, Verdict, compute_crc,

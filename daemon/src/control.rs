@@ -29,7 +29,7 @@ use crate::estimator::Estimate;
 pub struct Sampled<M> {
     /// The latest accepted values (defaults until the first good frame).
     pub value: M,
-    /// Debounced E2E validity, not timed out, and a value present.
+    /// E2E validity (enough accepted frames, not timed out), and a value present.
     pub valid: bool,
     /// When the latest accepted frame was received, ns (0: never).
     pub rx_ns: u64,

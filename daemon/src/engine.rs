@@ -486,7 +486,7 @@ impl Engine {
             let rx_valid = self.rx[i].poll(cfg, now);
             let last = self.rx[i].last_good_ns().unwrap_or(0);
             let value_rx = self.value_rx(input).unwrap_or(last);
-            // Valid: debounced E2E validity, and a value that decoded in range recently.
+            // Valid: E2E validity, and a value that decoded in range recently.
             let valid = rx_valid && value_rx != 0 && now.saturating_sub(value_rx) <= cfg.timeout_ns;
             self.valid[i] = valid;
             if valid != self.prev_valid[i] {
@@ -743,7 +743,7 @@ impl Engine {
                 (out, law)
             }
             Mode::Active => {
-                // Inputs still debounced-valid but older than the stale limit.
+                // Inputs still E2E-valid but older than the stale limit.
                 self.frames.stale_suppressed += 1;
                 sink.event(Event::StaleSuppressed);
                 (self.gate.safe(), SuspController::Passive)

@@ -309,7 +309,7 @@ pub enum Event {
         /// Why.
         reason: Reason,
     },
-    /// An input's debounced validity changed.
+    /// An input's validity changed.
     Validity {
         /// Which.
         input: Input,
@@ -369,7 +369,7 @@ pub enum Event {
 /// Per-input status in a snapshot.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct InputStatus {
-    /// Debounced validity.
+    /// Validity (E2E and a recent in-range value).
     pub valid: bool,
     /// Missing for longer than its timeout.
     pub timed_out: bool,

@@ -152,7 +152,7 @@ fn a_frame_with_a_bad_crc_and_a_tempting_value_never_changes_a_command() {
             },
             &mut r.ev,
         );
-        // Interleave good IMU frames so the input stays debounced-valid some of the time.
+        // Interleave good IMU frames: the bad ones between them invalidate nothing.
         let good = r.plant.imu(now);
         r.t.push_rx(good);
     }

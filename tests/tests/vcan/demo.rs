@@ -1,8 +1,9 @@
 //! The demo's bus part (`scripts/demo --inner`) on a shortened copy of the demo scenario: vecu
 //! and chassisd over vcan with `candump -l` running; the capture decodes completely with
 //! cantools and `chassis.dbc`, and `chassis-can decode` finds every frame E2E-valid except the
-//! injected fault's (a burst of RIDE_HEIGHT frames with a wrong CRC, and the counter jump of
-//! the first good frame after it).
+//! injected fault's (a burst of RIDE_HEIGHT frames with a wrong CRC, and — when the burst took
+//! less than the message's timeout on the capture's clock — the counter jump of the first good
+//! frame after it; after a longer gap that frame starts the message again).
 
 use std::path::Path;
 use std::process::Command;
@@ -95,10 +96,35 @@ fn demo_capture_decodes_and_only_the_injected_fault_is_invalid() {
         );
     }
     assert!(invalid.len() <= rh_in_window.len() + 1);
-    // The bad frames are contiguous in time: one burst.
-    let t0 = rh_in_window.first().unwrap().time_s;
-    let t1 = rh_in_window.last().unwrap().time_s;
-    assert!(t1 - t0 < 1.0, "bad-CRC frames spread over {} s", t1 - t0);
+    // The bad frames are one burst in plant time (the domain's clock: the step of the
+    // PLANT_SYNC after each frame; the capture's wall-clock stamps say nothing about a lockstep
+    // run's time): consecutive steps, inside the fault's 1.0–1.05 s window.
+    let steps: Vec<u32> = rh_in_window
+        .iter()
+        .map(|f| f.step.expect("a PLANT_SYNC follows every sensor frame"))
+        .collect();
+    let dt_s = 0.002;
+    eprintln!(
+        "bad-CRC RIDE_HEIGHT frames in plant steps {}..={} ({:.3}..{:.3} s)",
+        steps[0],
+        steps[steps.len() - 1],
+        f64::from(steps[0]) * dt_s,
+        f64::from(steps[steps.len() - 1]) * dt_s
+    );
+    for w in steps.windows(2) {
+        assert_eq!(
+            w[1],
+            w[0] + 1,
+            "bad-CRC frames in steps {steps:?}: not one burst"
+        );
+    }
+    for &k in &steps {
+        let t = f64::from(k) * dt_s;
+        assert!(
+            (1.0 - dt_s..1.05 + dt_s).contains(&t),
+            "a bad-CRC frame in step {k} ({t} s), outside the fault window"
+        );
+    }
     // vecu logged the injection with its time.
     let faults = std::fs::read_to_string(out.join("vecu/faults.log")).unwrap();
     assert!(
@@ -109,8 +135,9 @@ fn demo_capture_decodes_and_only_the_injected_fault_is_invalid() {
 }
 
 struct Frame {
-    time_s: f64,
     name: String,
+    /// The plant step the frame belongs to: that of the next valid PLANT_SYNC.
+    step: Option<u32>,
     crc_ok: bool,
     counter: String,
     valid: bool,
@@ -128,7 +155,7 @@ fn decode(log: &Path) -> Vec<Frame> {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    String::from_utf8_lossy(&out.stdout)
+    let mut frames: Vec<Frame> = String::from_utf8_lossy(&out.stdout)
         .lines()
         .filter(|l| l.contains(" e2e="))
         .map(|l| {
@@ -140,8 +167,8 @@ fn decode(log: &Path) -> Vec<Frame> {
                     .to_string()
             };
             Frame {
-                time_s: w[0].parse().unwrap(),
                 name: w[3].to_string(),
+                step: None,
                 crc_ok: field("crc=") == "ok",
                 counter: field("counter=")
                     .split_once(':')
@@ -151,5 +178,25 @@ fn decode(log: &Path) -> Vec<Frame> {
                 line: l.to_string(),
             }
         })
-        .collect()
+        .collect();
+    // Each frame belongs to the step of the valid PLANT_SYNC that follows it.
+    let mut pending = Vec::new();
+    for k in 0..frames.len() {
+        if frames[k].name == "PLANT_SYNC" && frames[k].valid {
+            let step = frames[k]
+                .line
+                .split_whitespace()
+                .find_map(|x| x.strip_prefix("Step="))
+                .and_then(|v| v.parse::<f64>().ok());
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let step = step.map(|v| v as u32);
+            for j in pending.drain(..) {
+                let f: &mut Frame = &mut frames[j];
+                f.step = step;
+            }
+        } else {
+            pending.push(k);
+        }
+    }
+    frames
 }

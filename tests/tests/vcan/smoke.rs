@@ -156,8 +156,9 @@ fn every_message_crosses_vcan_and_decodes_with_valid_e2e() {
         "{text}"
     );
 
-    // A corrupted copy: a flipped data bit (CRC), a duplicated frame (repeat), a dropped frame
-    // (jump). Exactly those frames are invalid.
+    // A corrupted copy: a flipped data bit (CRC), a duplicated frame (repeat), a dropped frame.
+    // Exactly the first two are invalid; the frame after each lost one is valid, `lost(1)`, as
+    // chassisd's receiver takes it.
     let mut corrupted: Vec<String> = Vec::new();
     let mut expect_invalid = Vec::new(); // (index in corrupted log, expected crc, counter_status)
     for (k, line) in lines.iter().enumerate() {
@@ -178,26 +179,28 @@ fn every_message_crosses_vcan_and_decodes_with_valid_e2e() {
                 expect_invalid.push((corrupted.len(), "repeat"));
                 corrupted.push(line.clone());
             }
-            21 => {} // dropped: the next frame of the same message jumps by 2
+            21 => {} // dropped: the next frame of the same message is 2 ahead
             _ => corrupted.push(line.clone()),
         }
     }
     // A frame with a bad CRC counts as lost, like the dropped one: the next frame of the same
-    // message, one round later, jumps by 2. Indices in the corrupted log: before frame 20 they
-    // are unchanged; after 21 one duplicate was added and one frame removed.
+    // message, one round later, is 2 ahead (one lost). Indices in the corrupted log: before
+    // frame 20 they are unchanged; after 21 one duplicate was added and one frame removed.
     let next_of = |k: usize| {
         let id = chassis_can::candump::parse_line(&lines[k]).unwrap().id;
         (k + 1..lines.len())
             .find(|&j| chassis_can::candump::parse_line(&lines[j]).unwrap().id == id)
             .unwrap()
     };
+    let mut expect_lost = Vec::new();
     for lost in [15, 21] {
         let next = next_of(lost);
         assert!(
             next > 21,
             "the test expects the next occurrence after the edits"
         );
-        expect_invalid.push((next, "jump"));
+        // In the corrupted log: one duplicate added before it, one frame removed.
+        expect_lost.push(next);
     }
     let bad_log = bus.dir.join("corrupted.log");
     std::fs::write(&bad_log, corrupted.join("\n") + "\n").unwrap();
@@ -215,6 +218,7 @@ fn every_message_crosses_vcan_and_decodes_with_valid_e2e() {
     let csv = String::from_utf8_lossy(&out.stdout);
     // One verdict per frame (rows are per signal; column 0 is the frame index).
     let mut verdicts: Vec<(String, String, String)> = Vec::new();
+    let mut stamps: Vec<(f64, String)> = Vec::new(); // (time_s, message) per frame
     for row in csv.lines().skip(1) {
         let cols: Vec<&str> = row.split(',').collect();
         let frame: usize = cols[0].parse().unwrap();
@@ -224,6 +228,7 @@ fn every_message_crosses_vcan_and_decodes_with_valid_e2e() {
                 cols[7].to_string(),
                 cols[8].to_string(),
             ));
+            stamps.push((cols[1].parse().unwrap(), cols[4].to_string()));
         }
     }
     assert_eq!(verdicts.len(), corrupted.len(), "one verdict per frame");
@@ -243,9 +248,32 @@ fn every_message_crosses_vcan_and_decodes_with_valid_e2e() {
         let (crc, counter, _) = &verdicts[*idx];
         match *kind {
             "crc" => assert!(crc.starts_with("bad("), "frame {idx}: {crc}"),
-            "repeat" => assert_eq!(counter, "repeat", "frame {idx}"),
-            _ => assert_eq!(counter, "jump(2)", "frame {idx}"),
+            _ => assert_eq!(counter, "repeat", "frame {idx}"),
         }
+    }
+    for &idx in &expect_lost {
+        let (_, counter, e2e) = &verdicts[idx];
+        // Judged on the capture's kernel timestamps, as the receiver would: within the
+        // message's timeout (3 cycle times) of its last valid frame, one frame lost; after a
+        // longer gap the message starts again.
+        let (t, name) = &stamps[idx];
+        let prev = (0..idx)
+            .rev()
+            .find(|&j| stamps[j].1 == *name && verdicts[j].2 == "valid")
+            .expect("an earlier valid frame of the message");
+        let cycle_s = f64::from(chassis_can::messages::by_name(name).unwrap().cycle_time_ms) / 1e3;
+        let gap = t - stamps[prev].0;
+        let expected = if gap > 3.0 * cycle_s {
+            "initial"
+        } else {
+            "lost(1)"
+        };
+        eprintln!("frame {idx} ({name}) {gap:.4} s after the last valid one: {counter}");
+        assert_eq!(
+            (counter.as_str(), e2e.as_str()),
+            (expected, "valid"),
+            "frame {idx}"
+        );
     }
     eprintln!("corrupted copy: frames {expected_idx:?} reported invalid, as injected");
 }
