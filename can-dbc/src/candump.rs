@@ -78,6 +78,10 @@ pub fn parse_line(line: &str) -> Result<LoggedFrame<'_>, LogError> {
     let iface = parts.next().ok_or(LogError::Interface)?;
     let frame = parts.next().ok_or(LogError::Frame)?;
     let (id_hex, data_hex) = frame.split_once('#').ok_or(LogError::Frame)?;
+    // Hex digits only: `from_str_radix` alone would also take a sign (`+80`).
+    if !id_hex.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(LogError::Id);
+    }
     let raw_id = u32::from_str_radix(id_hex, 16).map_err(|_| LogError::Id)?;
     let (extended, error_frame) = match id_hex.len() {
         3 => (false, false),
@@ -165,6 +169,8 @@ mod tests {
         assert_eq!(parse_line("(1.0)"), Err(LogError::Interface));
         assert_eq!(parse_line("(1.0) vcan0 11000"), Err(LogError::Frame));
         assert_eq!(parse_line("(1.0) vcan0 11#00"), Err(LogError::Id));
+        assert_eq!(parse_line("(1.0) vcan0 +80#00"), Err(LogError::Id));
+        assert_eq!(parse_line("(1.0) vcan0 -0000080#00"), Err(LogError::Id));
         assert_eq!(parse_line("(1.0) vcan0 110#0"), Err(LogError::Data));
         assert_eq!(parse_line("(1.0) vcan0 110#zz"), Err(LogError::Data));
         assert_eq!(

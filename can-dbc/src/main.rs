@@ -207,19 +207,35 @@ fn run_decode(
     // is cleared when no frame was accepted for the timeout.
     let mut last: HashMap<(String, u32), (u8, f64)> = HashMap::new();
     let mut s = Summary::default();
-    for (lineno, line) in reader.lines().enumerate() {
-        let line = line.with_context(|| format!("reading {}", log.display()))?;
+    for (lineno, bytes) in reader.split(b'\n').enumerate() {
+        let bytes = bytes.with_context(|| format!("reading {}", log.display()))?;
+        // A line that is not UTF-8 is one unreadable line, not the end of the log.
+        let line = match String::from_utf8(bytes) {
+            Ok(l) => l,
+            Err(e) => {
+                s.unreadable += 1;
+                let shown = shown_line(&String::from_utf8_lossy(e.as_bytes()));
+                eprintln!(
+                    "{}:{}: unreadable line (not UTF-8): {shown}",
+                    log.display(),
+                    lineno + 1
+                );
+                continue;
+            }
+        };
+        let line = line.trim_end_matches('\r');
         if line.trim().is_empty() {
             continue;
         }
-        let frame = match parse_line(&line) {
+        let frame = match parse_line(line) {
             Ok(f) => f,
             Err(e) => {
                 s.unreadable += 1;
                 eprintln!(
-                    "{}:{}: unreadable line ({e}): {line}",
+                    "{}:{}: unreadable line ({e}): {}",
                     log.display(),
-                    lineno + 1
+                    lineno + 1,
+                    shown_line(line)
                 );
                 continue;
             }
@@ -432,9 +448,30 @@ fn run_decode(
     } else {
         writeln!(std::io::stdout(), "{text}")?;
     }
+    if s.frames == 0 {
+        // Nothing decoded is never a success: an empty file, or not a candump log at all.
+        eprintln!(
+            "chassis-can decode: no CAN frame in {} ({} unreadable lines)",
+            log.display(),
+            s.unreadable
+        );
+        return Ok(ExitCode::from(1));
+    }
     Ok(if strict && (invalid > 0 || s.unreadable > 0) {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// A log line as an error message shows it: control bytes escaped, at most 120 characters.
+fn shown_line(line: &str) -> String {
+    const MAX: usize = 120;
+    let escaped: String = line.chars().flat_map(char::escape_default).collect();
+    if escaped.chars().count() > MAX {
+        let cut: String = escaped.chars().take(MAX).collect();
+        format!("{cut}… ({} bytes in all)", line.len())
+    } else {
+        escaped
+    }
 }
