@@ -216,10 +216,7 @@ impl E2eSender {
         let e2e = def
             .e2e
             .ok_or(CodecError::NotProtected { message: def.name })?;
-        e2e.counter
-            .set_raw_bits(&mut payload.data, u64::from(self.next));
-        let crc = compute_crc(&e2e, payload.as_slice());
-        e2e.crc.set_raw_bits(&mut payload.data, u64::from(crc));
+        e2e.seal(payload, u64::from(self.next));
         #[allow(clippy::cast_possible_truncation)]
         {
             self.next = ((u16::from(self.next) + 1) % e2e.counter_modulus()) as u8;

@@ -71,6 +71,17 @@ impl E2eDef {
     pub const fn counter_modulus(&self) -> u16 {
         1u16 << self.counter.size
     }
+
+    /// Writes `counter` (modulo the counter range) into an encoded payload, then the CRC over
+    /// the result: a frame any receiver's CRC check accepts.
+    pub fn seal(&self, payload: &mut Payload, counter: u64) {
+        self.counter.set_raw_bits(
+            &mut payload.data,
+            counter % u64::from(self.counter_modulus()),
+        );
+        let crc = crate::e2e::compute_crc(self, payload.as_slice());
+        self.crc.set_raw_bits(&mut payload.data, u64::from(crc));
+    }
 }
 
 /// One message of the DBC.

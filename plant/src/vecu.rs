@@ -344,13 +344,7 @@ impl FaultInjector {
                         // to the next), with a CRC that matches it: only the counter check
                         // can catch these.
                         let c = e2e.counter.raw_bits(&payload.data);
-                        let n = self.affected[i];
-                        e2e.counter.set_raw_bits(
-                            &mut payload.data,
-                            (c + 5 * n) % u64::from(e2e.counter_modulus()),
-                        );
-                        let crc = chassis_can::e2e::compute_crc(&e2e, payload.as_slice());
-                        e2e.crc.set_raw_bits(&mut payload.data, u64::from(crc));
+                        e2e.seal(&mut payload, c + 5 * self.affected[i]);
                     }
                 }
                 BusFaultKind::Freeze => {
@@ -359,7 +353,20 @@ impl FaultInjector {
                 BusFaultKind::Inject => inject = Some(i),
             }
         }
-        for _ in 0..copies {
+        let mut frames = vec![payload; copies];
+        if let Some(i) = inject
+            && copies > 0
+            && let Some(def) = chassis_can::messages::by_id(u32::from(id))
+        {
+            let history = &mut self.history[i];
+            frames.extend(forgeries(def, &payload, history, self.affected[i]));
+            if history.len() == 16 {
+                history.pop_front();
+            }
+            history.push_back(payload);
+        }
+        // Genuine and forged frames alike go out now, or together when a delay is due.
+        for payload in frames {
             let f = OutFrame {
                 id,
                 payload,
@@ -370,24 +377,6 @@ impl FaultInjector {
             } else {
                 out.push(f);
             }
-        }
-        if let Some(i) = inject
-            && copies > 0
-            && let Some(def) = chassis_can::messages::by_id(u32::from(id))
-        {
-            let n = self.affected[i];
-            let history = &mut self.history[i];
-            for forged in forgeries(def, &payload, history, n) {
-                out.push(OutFrame {
-                    id,
-                    payload: forged,
-                    send_at_ns: send_at,
-                });
-            }
-            if history.len() == 16 {
-                history.pop_front();
-            }
-            history.push_back(payload);
         }
     }
 
@@ -432,9 +421,7 @@ fn forgeries(
     }
     let with_counter = |counter: u64| {
         let mut p = wild;
-        e2e.counter.set_raw_bits(&mut p.data, counter % modulus);
-        let crc = chassis_can::e2e::compute_crc(&e2e, p.as_slice());
-        e2e.crc.set_raw_bits(&mut p.data, u64::from(crc));
+        e2e.seal(&mut p, counter);
         p
     };
     let mut out = vec![
